@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# Idempotent setup: .venv with pinned dependencies, then colcon build into install/.
+# Source it or run it; afterwards `source scripts/env.sh` gives the working shell.
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+if [ ! -x .venv/bin/python ]; then
+  python3.11 -m venv .venv 2>/dev/null || python3 -m venv .venv
+fi
+stamp=.venv/.requirements.sha
+want="$(sha256sum requirements.txt | cut -d' ' -f1)"
+if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
+  .venv/bin/python -m pip install -q --upgrade pip
+  # torch in the same command as everything else so the pin is honoured.
+  .venv/bin/python -m pip install -q -r requirements.txt
+  echo "$want" > "$stamp"
+fi
+# shellcheck disable=SC1091
+source .venv/bin/activate
+export COLCON_LOG_LEVEL=warning
+colcon build --symlink-install --event-handlers console_direct- summary- >/tmp/colcon_build_$$.log 2>&1 \
+  || { cat /tmp/colcon_build_$$.log; exit 1; }
+rm -f /tmp/colcon_build_$$.log
