@@ -4,6 +4,7 @@ _root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 source "$_root/.venv/bin/activate"
 # shellcheck disable=SC1091
 source "$_root/install/setup.bash"
+export PATH="$_root/install/bin:$PATH"
 # Keep DDS discovery on this machine unless the user chose otherwise.
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 export OMP_WAIT_POLICY="${OMP_WAIT_POLICY:-PASSIVE}"

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Idempotent setup: .venv with pinned dependencies, then colcon build into install/.
-# Source it or run it; afterwards `source scripts/env.sh` gives the working shell.
+# Run it (do not source it); afterwards `source scripts/env.sh` gives the working shell.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
@@ -21,3 +21,11 @@ export COLCON_LOG_LEVEL=warning
 colcon build --symlink-install --event-handlers console_direct- summary- >/tmp/colcon_build_$$.log 2>&1 \
   || { cat /tmp/colcon_build_$$.log; exit 1; }
 rm -f /tmp/colcon_build_$$.log
+# User-facing CLIs (names with a dash, and `serl`) go on PATH via install/bin;
+# node executables stay in install/<pkg>/lib/<pkg>/ for `ros2 run`.
+mkdir -p install/bin
+find install/bin -type l -delete
+for exe in install/*/lib/*/*-* install/*/lib/*/serl; do
+  [ -x "$exe" ] && ln -sf "$root/$exe" "install/bin/$(basename "$exe")"
+done
+true

@@ -1,0 +1,21 @@
+from setuptools import find_packages, setup
+
+package_name = "wow_orin_description"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    package_data={package_name: ["robot.yaml"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
+        (f"share/{package_name}", ["package.xml", f"{package_name}/robot.yaml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    entry_points={
+        "console_scripts": [
+            "wow-orin-model = wow_orin_description.cli:main",
+        ],
+    },
+)

@@ -1,0 +1,216 @@
+"""`build_mjcf(thigh, shin, options)`: the MuJoCo model of Wow Orin for one design.
+
+Free-floating pelvis (with the knee, ankle and hip-roll motor masses), two legs of
+uniform-density tubes, the shared hip-roll motor as two roll joints tied by an equality
+constraint and driven by one actuator, position actuators (PD inside the physics step,
+force range = the joint's torque limit), IMU and joint sensors, a floor.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from wow_orin_description import geometry
+from wow_orin_description.geometry import Inertial
+from wow_orin_description.robot import RobotSpec, check_design, load_robot
+
+Coupling = Literal["parallel", "mirror"]
+SIDES = {"left": 1.0, "right": -1.0}
+
+
+@dataclass(frozen=True)
+class ModelOptions:
+    """Options of the generated model. Gains default to the joint table's."""
+
+    timestep: float = 0.005
+    coupling: Coupling = "parallel"
+    kp: dict[str, float] = field(default_factory=dict)  # per joint name override
+    kd: dict[str, float] = field(default_factory=dict)
+    floor: bool = True
+    floor_friction: float = 1.0
+    integrator: str = "implicitfast"
+
+    def __post_init__(self) -> None:
+        if self.coupling not in ("parallel", "mirror"):
+            raise ValueError(f"coupling must be 'parallel' or 'mirror', got {self.coupling!r}")
+        if not self.timestep > 0:
+            raise ValueError(f"timestep must be > 0, got {self.timestep!r}")
+
+
+def coupling_multiplier(coupling: Coupling) -> float:
+    """right_hip_roll = multiplier x left_hip_roll.
+
+    Each roll joint's axis points along its leg's abduction (left +x, right -x), so the
+    same rotation of both legs about the pelvis x axis ('parallel') is q_r = -q_l and
+    symmetric abduction ('mirror') is q_r = q_l.
+    """
+    return -1.0 if coupling == "parallel" else 1.0
+
+
+def roll_range(spec: RobotSpec, coupling: Coupling) -> tuple[float, float]:
+    """Usable range of the shared roll motor: the intersection of both legs' limits."""
+    j = spec.roll_joint
+    if coupling == "mirror":
+        return j.lower, j.upper
+    return max(j.lower, -j.upper), min(j.upper, -j.lower)
+
+
+def _f(*xs: float) -> str:
+    return " ".join(f"{x:.6g}" for x in xs)
+
+
+def _inertial(i: Inertial) -> str:
+    return f'<inertial pos="{_f(*i.com)}" mass="{i.mass:.6g}" diaginertia="{_f(*i.diag)}"/>'
+
+
+def _joint_xml(spec: RobotSpec, name: str, axis: tuple[float, float, float],
+               rng: tuple[float, float], armature: float) -> str:
+    return (
+        f'<joint name="{name}" type="hinge" axis="{_f(*axis)}" range="{_f(*rng)}" '
+        f'armature="{armature:.6g}" damping="{spec.joint_damping:.6g}" '
+        f'frictionloss="{spec.joint_frictionloss:.6g}"/>'
+    )
+
+
+def _leg(spec: RobotSpec, side: str, thigh: float, shin: float, coupling: Coupling) -> str:
+    s = SIDES[side]
+    g = spec.geometry
+    j = {jt.kind: jt for jt in spec.joints if jt.side == "left"}  # limits are per leg frame
+    roll = spec.roll_joint
+    roll_rng = roll_range(spec, coupling) if side == "left" else (roll.lower, roll.upper)
+    if side == "right" and coupling == "parallel":
+        roll_rng = (-roll_range(spec, coupling)[1], -roll_range(spec, coupling)[0])
+    tube_t, tube_s = geometry.tube(spec, thigh), geometry.tube(spec, shin)
+    fc = geometry.foot_center(spec)
+    half_drop = g.hip_drop / 2.0
+    return f"""
+    <body name="{side}_hip_roll_link" pos="0 {s * g.hip_spacing:.6g} 0">
+      {_joint_xml(spec, f"{side}_hip_roll", (s, 0, 0), roll_rng, roll.armature)}
+      {_inertial(geometry.bracket(spec.masses.hip_roll_bracket))}
+      <geom name="{side}_hip_roll_geom" class="visual" type="box" size="0.03 0.03 0.03"/>
+      <body name="{side}_hip_yaw_link" pos="0 0 {-half_drop:.6g}">
+        {_joint_xml(spec, f"{side}_hip_yaw", (0, 0, s), (j["hip_yaw"].lower, j["hip_yaw"].upper),
+                    j["hip_yaw"].armature)}
+        {_inertial(geometry.bracket(spec.masses.hip_yaw_bracket))}
+        <geom name="{side}_hip_yaw_geom" class="visual" type="cylinder" size="0.045 0.03"
+              euler="1.5708 0 0"/>
+        <body name="{side}_thigh_link" pos="0 0 {-half_drop:.6g}">
+          {_joint_xml(spec, f"{side}_hip_pitch", (0, 1, 0),
+                      (j["hip_pitch"].lower, j["hip_pitch"].upper), j["hip_pitch"].armature)}
+          {_inertial(tube_t)}
+          <geom name="{side}_thigh_geom" class="visual" type="capsule"
+                fromto="0 0 0 0 0 {-thigh:.6g}" size="{g.tube_radius:.6g}"/>
+          <body name="{side}_shin_link" pos="0 0 {-thigh:.6g}">
+            {_joint_xml(spec, f"{side}_knee", (0, 1, 0), (j["knee"].lower, j["knee"].upper),
+                        j["knee"].armature)}
+            {_inertial(tube_s)}
+            <geom name="{side}_shin_geom" class="visual" type="capsule"
+                  fromto="0 0 0 0 0 {-shin:.6g}" size="{g.tube_radius:.6g}"/>
+            <body name="{side}_foot_link" pos="0 0 {-shin:.6g}">
+              {_joint_xml(spec, f"{side}_ankle", (0, 1, 0), (j["ankle"].lower, j["ankle"].upper),
+                          j["ankle"].armature)}
+              {_inertial(geometry.foot(spec))}
+              <geom name="{side}_foot_geom" class="contact" type="box" pos="{_f(*fc)}"
+                    size="{_f(*(x / 2 for x in g.foot_size))}"/>
+              <site name="{side}_foot" pos="{_f(fc[0], 0, fc[2] - g.foot_size[2] / 2)}"
+                    size="0.01"/>
+            </body>
+          </body>
+        </body>
+      </body>
+    </body>"""
+
+
+def mjcf_joint_names(spec: RobotSpec | None = None) -> list[str]:
+    """The 10 hinge joints in MuJoCo's tree order (left leg then right leg)."""
+    spec = spec or load_robot()
+    kinds = ("hip_roll", "hip_yaw", "hip_pitch", "knee", "ankle")
+    return [f"{side}_{k}" for side in SIDES for k in kinds]
+
+
+def build_mjcf(thigh: float, shin: float, options: ModelOptions | None = None,
+               spec: RobotSpec | None = None) -> str:
+    """The MJCF XML string for the design (thigh, shin) in metres."""
+    spec = spec or load_robot()
+    thigh, shin = check_design(thigh, shin, spec.design_space)
+    o = options or ModelOptions()
+    g = spec.geometry
+    base_z = geometry.standing_base_height(spec, thigh, shin)
+    mult = coupling_multiplier(o.coupling)
+    roll_lo, roll_hi = roll_range(spec, o.coupling)
+
+    actuators = []
+    for jt in spec.joints:
+        kp = o.kp.get(jt.name, jt.kp)
+        kd = o.kd.get(jt.name, jt.kd)
+        lo, hi = (roll_lo, roll_hi) if jt.kind == "hip_roll" else (jt.lower, jt.upper)
+        actuators.append(
+            f'<position name="{jt.name}" joint="{jt.name}" kp="{kp:.6g}" kv="{kd:.6g}" '
+            f'ctrlrange="{_f(lo, hi)}" forcerange="{_f(-jt.torque_limit, jt.torque_limit)}"/>'
+        )
+    hinge_names = mjcf_joint_names(spec)
+    sensors = [
+        f'<gyro name="imu_gyro" site="{spec.sensors.imu_site}"/>',
+        f'<accelerometer name="imu_acc" site="{spec.sensors.imu_site}"/>',
+        f'<framequat name="imu_quat" objtype="site" objname="{spec.sensors.imu_site}"/>',
+    ]
+    sensors += [f'<jointpos name="{n}_pos" joint="{n}"/>' for n in hinge_names]
+    sensors += [f'<jointvel name="{n}_vel" joint="{n}"/>' for n in hinge_names]
+    sensors += [f'<actuatorfrc name="{jt.name}_tau" actuator="{jt.name}"/>' for jt in spec.joints]
+
+    # Home keyframe: base on the floor in the default pose, actuators holding it.
+    pose = spec.default_pose(thigh, shin)
+    q_default = dict(zip(spec.joint_names, pose, strict=True))
+    q_default[spec.coupled_joint] = mult * q_default[spec.roll_joint.name]
+    qpos = [0.0, 0.0, base_z, 1.0, 0.0, 0.0, 0.0] + [q_default[n] for n in hinge_names]
+    ctrl = pose
+
+    floor = ""
+    if o.floor:
+        floor = (f'<geom name="floor" type="plane" size="0 0 0.05" material="grid" '
+                 f'contype="0" conaffinity="1" friction="{o.floor_friction:.6g} 0.005 0.0001"/>')
+    pelvis = geometry.pelvis(spec)
+    return f"""<mujoco model="wow_orin">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="{o.timestep:.6g}" integrator="{o.integrator}"/>
+  <size memory="2M"/>
+  <default>
+    <default class="visual"><geom contype="0" conaffinity="0" group="1" density="0"
+        rgba="0.2 0.2 0.2 1"/></default>
+    <default class="contact"><geom contype="1" conaffinity="0" condim="3" density="0"
+        friction="1.0 0.005 0.0001" rgba="0.8 0.4 0.1 1"/></default>
+  </default>
+  <asset>
+    <texture name="grid" type="2d" builtin="checker" rgb1=".25 .3 .35" rgb2=".35 .4 .45"
+             width="256" height="256"/>
+    <material name="grid" texture="grid" texrepeat="8 8"/>
+  </asset>
+  <worldbody>
+    <light pos="0 0 3" dir="0 0 -1" directional="true"/>
+    {floor}
+    <body name="base_link" pos="0 0 {base_z:.6g}">
+      <freejoint name="root"/>
+      {_inertial(pelvis)}
+      <geom name="pelvis_geom" class="contact" type="box" pos="0 0 {g.pelvis_center_z:.6g}"
+            size="{_f(*(x / 2 for x in g.pelvis_size))}" rgba="0.6 0.6 0.65 1"/>
+      <site name="{spec.sensors.imu_site}" pos="{_f(*spec.sensors.imu_offset)}" size="0.01"/>
+      {_leg(spec, "left", thigh, shin, o.coupling)}
+      {_leg(spec, "right", thigh, shin, o.coupling)}
+    </body>
+  </worldbody>
+  <equality>
+    <joint name="hip_roll_coupling" joint1="{spec.coupled_joint}" joint2="{spec.roll_joint.name}"
+           polycoef="0 {mult:g} 0 0 0" solref="0.005 1"/>
+  </equality>
+  <actuator>
+    {chr(10).join("    " + a for a in actuators).strip()}
+  </actuator>
+  <sensor>
+    {chr(10).join("    " + s for s in sensors).strip()}
+  </sensor>
+  <keyframe>
+    <key name="home" qpos="{_f(*qpos)}" ctrl="{_f(*ctrl)}"/>
+  </keyframe>
+</mujoco>
+"""

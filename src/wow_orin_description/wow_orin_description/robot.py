@@ -1,0 +1,258 @@
+"""The typed robot table: joints, transmissions, masses, geometry, design space.
+
+Everything that knows a joint name, a limit or a gear ratio reads it from here
+(`load_robot()`), so the sim, the policy and the hardware driver cannot disagree.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import yaml
+
+_CONFIG = Path(__file__).with_name("robot.yaml")
+JOINT_KINDS = ("hip_roll", "hip_yaw", "hip_pitch", "knee", "ankle")
+
+
+class DesignError(ValueError):
+    """A design parameter outside the design space or not a number."""
+
+
+@dataclass(frozen=True)
+class A1Motor:
+    gear_ratio: float
+    peak_torque_nm: float
+    max_speed_rad_s: float
+    rotor_inertia_kgm2: float
+    mass_kg: float
+
+
+@dataclass(frozen=True)
+class JointSpec:
+    """One actuated joint, all quantities at the joint (after the transmission)."""
+
+    name: str
+    kind: str
+    transmission: str
+    transmission_ratio: float  # joint torque = ratio x motor output torque
+    lower: float
+    upper: float
+    default: float
+    kp: float
+    kd: float
+    torque_limit: float  # N·m at the joint = A1 peak x ratio
+    velocity_limit: float  # rad/s at the joint = A1 max speed / ratio
+    armature: float  # kg·m², rotor inertia reflected through gear and transmission
+
+    @property
+    def side(self) -> str:
+        return self.name.split("_", 1)[0]
+
+
+@dataclass(frozen=True)
+class Masses:
+    pelvis: float
+    hip_roll_bracket: float
+    hip_yaw_bracket: float
+    foot: float
+    link_linear_density_kg_m: float
+
+    def link(self, length: float) -> float:
+        """Mass of a uniform tube of the given length."""
+        return self.link_linear_density_kg_m * length
+
+    def leg(self, thigh: float, shin: float) -> float:
+        return (
+            self.hip_roll_bracket
+            + self.hip_yaw_bracket
+            + self.foot
+            + self.link(thigh)
+            + self.link(shin)
+        )
+
+    def total(self, thigh: float, shin: float) -> float:
+        return self.pelvis + 2.0 * self.leg(thigh, shin)
+
+
+@dataclass(frozen=True)
+class Geometry:
+    tube_radius: float
+    hip_spacing: float
+    hip_drop: float
+    pelvis_size: tuple[float, float, float]
+    pelvis_center_z: float
+    ankle_height: float
+    foot_size: tuple[float, float, float]
+    foot_forward: float
+
+
+@dataclass(frozen=True)
+class DesignSpace:
+    min_m: float
+    max_m: float
+    resolution_m: float
+
+    def grid(self) -> list[float]:
+        n = round((self.max_m - self.min_m) / self.resolution_m)
+        return [round(self.min_m + i * self.resolution_m, 2) for i in range(n + 1)]
+
+
+@dataclass(frozen=True)
+class Sensors:
+    imu_site: str
+    imu_offset: tuple[float, float, float]
+    foot_sites: tuple[str, str]
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    a1: A1Motor
+    transmissions: dict[str, float]
+    joints: tuple[JointSpec, ...]
+    coupled_joint: str
+    joint_damping: float
+    joint_frictionloss: float
+    masses: Masses
+    geometry: Geometry
+    nominal_thigh: float
+    nominal_shin: float
+    design_space: DesignSpace
+    sensors: Sensors
+    raw: dict = field(repr=False, compare=False, default_factory=dict)
+
+    @property
+    def joint_names(self) -> list[str]:
+        return [j.name for j in self.joints]
+
+    @property
+    def num_joints(self) -> int:
+        return len(self.joints)
+
+    @property
+    def roll_joint(self) -> JointSpec:
+        return next(j for j in self.joints if j.kind == "hip_roll")
+
+    def joint(self, name: str) -> JointSpec:
+        for j in self.joints:
+            if j.name == name:
+                return j
+        raise KeyError(f"unknown joint {name!r}; known: {self.joint_names}")
+
+    def default_pose(self, thigh: float | None = None, shin: float | None = None) -> list[float]:
+        """The standing pose for a design, in joint-table order.
+
+        The knee keeps its table angle; hip pitch puts each ankle straight under its hip
+        (T sin a + S sin(a + knee) = 0) and the ankle keeps the sole flat, so every design
+        in the space stands over its feet. Without a design: the table's nominal values.
+        """
+        pose = {j.name: j.default for j in self.joints}
+        if thigh is not None and shin is not None:
+            for side in ("left", "right"):
+                knee = pose[f"{side}_knee"]
+                a = math.atan2(-shin * math.sin(knee), thigh + shin * math.cos(knee))
+                pose[f"{side}_hip_pitch"] = a
+                pose[f"{side}_ankle"] = -(a + knee)
+        return [pose[j.name] for j in self.joints]
+
+    def to_yaml(self) -> str:
+        return yaml.safe_dump(self.raw, sort_keys=False)
+
+
+def check_design(thigh: object, shin: object, space: DesignSpace | None = None) -> tuple[float, float]:
+    """Validate a (thigh, shin) design; raise DesignError naming the bad parameter."""
+    space = space or load_robot().design_space
+    out = []
+    for name, value in (("thigh", thigh), ("shin", shin)):
+        try:
+            v = float(value)  # type: ignore[arg-type]
+        except (TypeError, ValueError):
+            raise DesignError(
+                f"{name} must be a number in [{space.min_m:.2f}, {space.max_m:.2f}] m, got {value!r}"
+            ) from None
+        if not math.isfinite(v) or not (space.min_m - 1e-9 <= v <= space.max_m + 1e-9):
+            raise DesignError(
+                f"{name} = {value!r} m is outside the allowed range "
+                f"[{space.min_m:.2f}, {space.max_m:.2f}] m"
+            )
+        out.append(v)
+    return out[0], out[1]
+
+
+def _joint(entry: dict, a1: A1Motor, transmissions: dict[str, float]) -> JointSpec:
+    if entry["kind"] not in JOINT_KINDS:
+        raise ValueError(f"robot.yaml: joint {entry['name']}: unknown kind {entry['kind']!r}")
+    ratio = float(transmissions[entry["transmission"]])
+    return JointSpec(
+        name=entry["name"],
+        kind=entry["kind"],
+        transmission=entry["transmission"],
+        transmission_ratio=ratio,
+        lower=float(entry["lower"]),
+        upper=float(entry["upper"]),
+        default=float(entry["default"]),
+        kp=float(entry["kp"]),
+        kd=float(entry["kd"]),
+        torque_limit=a1.peak_torque_nm * ratio,
+        velocity_limit=a1.max_speed_rad_s / ratio,
+        armature=a1.rotor_inertia_kgm2 * (a1.gear_ratio * ratio) ** 2,
+    )
+
+
+def robot_from_dict(raw: dict) -> RobotSpec:
+    """Build the typed spec from the YAML mapping (what `load_robot` reads)."""
+    a1 = A1Motor(**{k: float(v) for k, v in raw["a1"].items()})
+    transmissions = {k: float(v) for k, v in raw["transmissions"].items()}
+    joints = tuple(_joint(e, a1, transmissions) for e in raw["joints"])
+    names = [j.name for j in joints]
+    if len(set(names)) != len(names):
+        raise ValueError("robot.yaml: duplicate joint names")
+    for j in joints:
+        if not j.lower <= j.default <= j.upper:
+            raise ValueError(f"robot.yaml: joint {j.name}: default outside its limits")
+    g = raw["geometry_m"]
+    return RobotSpec(
+        a1=a1,
+        transmissions=transmissions,
+        joints=joints,
+        coupled_joint=raw["coupled_joint"],
+        joint_damping=float(raw["joint_dynamics"]["damping"]),
+        joint_frictionloss=float(raw["joint_dynamics"]["frictionloss"]),
+        masses=Masses(**{k: float(v) for k, v in raw["masses_kg"].items()}),
+        geometry=Geometry(
+            tube_radius=float(g["tube_radius"]),
+            hip_spacing=float(g["hip_spacing"]),
+            hip_drop=float(g["hip_drop"]),
+            pelvis_size=tuple(float(x) for x in g["pelvis_size"]),  # type: ignore[arg-type]
+            pelvis_center_z=float(g["pelvis_center_z"]),
+            ankle_height=float(g["ankle_height"]),
+            foot_size=tuple(float(x) for x in g["foot_size"]),  # type: ignore[arg-type]
+            foot_forward=float(g["foot_forward"]),
+        ),
+        nominal_thigh=float(raw["nominal"]["thigh_m"]),
+        nominal_shin=float(raw["nominal"]["shin_m"]),
+        design_space=DesignSpace(**{k: float(v) for k, v in raw["design_space"].items()}),
+        sensors=Sensors(
+            imu_site=raw["sensors"]["imu_site"],
+            imu_offset=tuple(float(x) for x in raw["sensors"]["imu_offset"]),  # type: ignore[arg-type]
+            foot_sites=tuple(raw["sensors"]["foot_sites"]),  # type: ignore[arg-type]
+        ),
+        raw=raw,
+    )
+
+
+def load_robot_file(path: str | Path) -> RobotSpec:
+    return robot_from_dict(yaml.safe_load(Path(path).read_text()))
+
+
+@lru_cache(maxsize=1)
+def load_robot() -> RobotSpec:
+    """The robot table shipped with this package."""
+    return load_robot_file(_CONFIG)
+
+
+def replace(spec: RobotSpec, **changes) -> RobotSpec:
+    return dataclasses.replace(spec, **changes)
