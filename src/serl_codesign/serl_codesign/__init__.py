@@ -1,0 +1,1 @@
+"""SERL: structure evolution by RL, distillation, sweeps and evaluation."""

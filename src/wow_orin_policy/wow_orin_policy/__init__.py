@@ -1,0 +1,1 @@
+"""Observation layout, networks, velocity estimator and the ROS 2 policy node."""
