@@ -115,6 +115,8 @@ def _leg(spec: RobotSpec, side: str, thigh: float, shin: float, coupling: Coupli
                     size="{_f(*(x / 2 for x in g.foot_size))}"/>
               <site name="{side}_foot" pos="{_f(fc[0], 0, fc[2] - g.foot_size[2] / 2)}"
                     size="0.01"/>
+              <site name="{side}_foot_touch" type="box" pos="{_f(*fc)}" group="4"
+                    size="{_f(*(x / 2 + 0.005 for x in g.foot_size))}"/>
             </body>
           </body>
         </body>
@@ -158,6 +160,12 @@ def build_mjcf(thigh: float, shin: float, options: ModelOptions | None = None,
     sensors += [f'<jointpos name="{n}_pos" joint="{n}"/>' for n in hinge_names]
     sensors += [f'<jointvel name="{n}_vel" joint="{n}"/>' for n in hinge_names]
     sensors += [f'<actuatorfrc name="{jt.name}_tau" actuator="{jt.name}"/>' for jt in spec.joints]
+    for foot in spec.sensors.foot_sites:
+        sensors += [
+            f'<framepos name="{foot}_pos" objtype="site" objname="{foot}"/>',
+            f'<framelinvel name="{foot}_vel" objtype="site" objname="{foot}"/>',
+            f'<touch name="{foot}_force" site="{foot}_touch"/>',
+        ]
 
     # Home keyframe: base on the floor in the default pose, actuators holding it.
     pose = spec.default_pose(thigh, shin)

@@ -47,7 +47,7 @@ def build_urdf(thigh: float, shin: float, coupling: Coupling = "parallel",
     thigh, shin = check_design(thigh, shin, spec.design_space)
     g = spec.geometry
     j = {jt.kind: jt for jt in spec.joints if jt.side == "left"}
-    parts = [f'<?xml version="1.0"?>\n<robot name="wow_orin">\n']
+    parts = ['<?xml version="1.0"?>\n<robot name="wow_orin">\n']
     pelvis_box = _f(*g.pelvis_size)
     parts.append(_link(
         "base_link", geometry.pelvis(spec),

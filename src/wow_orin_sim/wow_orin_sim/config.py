@@ -1,0 +1,68 @@
+"""Typed configuration of the physics engine: timing, domain randomisation, pushes."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+def _check_range(name: str, lo_hi: tuple[float, float]) -> None:
+    lo, hi = lo_hi
+    if not lo <= hi:
+        raise ValueError(f"{name}: lower bound {lo} > upper bound {hi}")
+
+
+@dataclass(frozen=True)
+class RandomizationConfig:
+    """Per-robot domain randomisation ranges (uniform). `enabled=False` gives nominal models."""
+
+    enabled: bool = False
+    floor_friction: tuple[float, float] = (0.4, 1.25)
+    added_base_mass_kg: tuple[float, float] = (-0.5, 1.5)
+    com_offset_m: tuple[float, float] = (-0.02, 0.02)  # per axis, pelvis COM
+    motor_strength: tuple[float, float] = (0.9, 1.1)  # torque-limit scale per joint
+    kp_scale: tuple[float, float] = (0.9, 1.1)  # PD gain scale per joint (kp and kd)
+    joint_damping_scale: tuple[float, float] = (0.8, 1.2)
+
+    def __post_init__(self) -> None:
+        for f in ("floor_friction", "added_base_mass_kg", "com_offset_m", "motor_strength",
+                  "kp_scale", "joint_damping_scale"):
+            _check_range(f, getattr(self, f))
+
+
+@dataclass(frozen=True)
+class PushConfig:
+    """Pushes as velocity kicks on the pelvis every `interval_s` (0 disables).
+
+    `shared=True` draws one push per interval for all robots (the SERL fair rule: every
+    individual is hit at the same time with the same magnitude)."""
+
+    interval_s: float = 0.0
+    max_velocity_mps: float = 0.5  # xy kick, uniform in [-max, max] per axis
+    shared: bool = True
+
+    def __post_init__(self) -> None:
+        if self.interval_s < 0 or self.max_velocity_mps < 0:
+            raise ValueError("push interval_s and max_velocity_mps must be >= 0")
+
+
+@dataclass(frozen=True)
+class EngineConfig:
+    physics_dt: float = 0.005
+    control_dt: float = 0.02
+    n_threads: int = 0  # 0: one per CPU core
+    coupling: str = "parallel"
+    randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
+    push: PushConfig = field(default_factory=PushConfig)
+
+    def __post_init__(self) -> None:
+        if self.physics_dt <= 0 or self.control_dt <= 0:
+            raise ValueError("physics_dt and control_dt must be > 0")
+        k = self.control_dt / self.physics_dt
+        if abs(k - round(k)) > 1e-6 or round(k) < 1:
+            raise ValueError(
+                f"control_dt ({self.control_dt}) must be a whole multiple of physics_dt "
+                f"({self.physics_dt})")
+
+    @property
+    def decimation(self) -> int:
+        return round(self.control_dt / self.physics_dt)

@@ -1,0 +1,327 @@
+"""The batched MuJoCo engine: N robots, each with its own design, one native call per step.
+
+Every robot owns an MjModel (its design plus its domain randomisation); one control period
+(K physics substeps, PD inside the physics via position actuators) of all robots is a
+single `mujoco.rollout` call across a persistent thread pool, so no Python runs per
+substep. Readouts are vectorised numpy over the returned states and sensors.
+The ROS simulation node runs the same engine with N = 1.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+from wow_orin_description.mjcf import ModelOptions, build_mjcf, mjcf_joint_names
+
+from wow_orin_description import load_robot
+from wow_orin_sim.config import EngineConfig
+
+STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+CONTROL_SPEC = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
+
+
+@dataclass(frozen=True)
+class Readouts:
+    """Per-robot physical quantities after a step; arrays have leading dimension N."""
+
+    time: np.ndarray  # (N,) s
+    base_pos: np.ndarray  # (N, 3) world
+    base_quat: np.ndarray  # (N, 4) w x y z, world
+    base_lin_vel_world: np.ndarray  # (N, 3)
+    base_lin_vel_body: np.ndarray  # (N, 3)
+    base_ang_vel_body: np.ndarray  # (N, 3) = gyro (IMU axes are the pelvis axes)
+    base_ang_vel_world: np.ndarray  # (N, 3)
+    projected_gravity: np.ndarray  # (N, 3) unit gravity in the body frame
+    imu_acc: np.ndarray  # (N, 3) accelerometer, m/s² (specific force)
+    imu_quat: np.ndarray  # (N, 4) w x y z
+    joint_pos: np.ndarray  # (N, 9) actuated joints, table order
+    joint_vel: np.ndarray  # (N, 9)
+    joint_torque: np.ndarray  # (N, 9) actuator torque at the joint
+    joint_power: np.ndarray  # (N, 9) mechanical power tau·qd, W
+    foot_pos: np.ndarray  # (N, 2, 3) sole sites, world (left, right)
+    foot_vel: np.ndarray  # (N, 2, 3)
+    foot_force: np.ndarray  # (N, 2) normal contact force, N
+
+
+def quat_to_mat(q: np.ndarray) -> np.ndarray:
+    """(N, 4) w x y z -> (N, 3, 3) rotation matrices (body -> world)."""
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    r = np.empty((len(q), 3, 3))
+    r[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    r[:, 0, 1] = 2 * (x * y - w * z)
+    r[:, 0, 2] = 2 * (x * z + w * y)
+    r[:, 1, 0] = 2 * (x * y + w * z)
+    r[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    r[:, 1, 2] = 2 * (y * z - w * x)
+    r[:, 2, 0] = 2 * (x * z - w * y)
+    r[:, 2, 1] = 2 * (y * z + w * x)
+    r[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    return r
+
+
+class BatchedEngine:
+    """N Wow Orin robots with per-robot designs, stepped together."""
+
+    def __init__(self, designs: np.ndarray, config: EngineConfig | None = None, seed: int = 0):
+        self.cfg = config or EngineConfig()
+        self.spec = load_robot()
+        designs = np.asarray(designs, dtype=np.float64).reshape(-1, 2)
+        self.n = len(designs)
+        self.nu = self.spec.num_joints
+        self.decimation = self.cfg.decimation
+        self.control_dt = self.cfg.control_dt
+        self.joint_names = self.spec.joint_names
+        self._options = ModelOptions(timestep=self.cfg.physics_dt, coupling=self.cfg.coupling)
+        self._base_models: dict[tuple[float, float], mujoco.MjModel] = {}
+        self._rng = np.random.default_rng([seed, 0])  # domain randomisation
+        self._push_rng = np.random.default_rng([seed, 1])  # push stream
+        n, nu = self.n, self.nu
+        self.designs = np.full((n, 2), np.nan)
+        self.default_pose = np.zeros((n, nu))
+        self._home_qpos: np.ndarray | None = None
+        self.models: list[mujoco.MjModel] = [None] * n  # type: ignore[list-item]
+        # Domain-randomisation parameters (privileged information for the teacher).
+        self.friction = np.ones(n)
+        self.added_mass = np.zeros(n)
+        self.com_offset = np.zeros((n, 3))
+        self.motor_strength = np.ones((n, nu))
+        self.kp_scale = np.ones((n, nu))
+        self.damping_scale = np.ones(n)
+        self.set_designs(designs)
+
+        m0 = self.models[0]
+        self._layout(m0)
+        nthread = self.cfg.n_threads or os.cpu_count() or 1
+        self.n_threads = nthread
+        self._datas = [mujoco.MjData(m0) for _ in range(nthread)]
+        self._pool = rollout.Rollout(nthread=nthread)
+        k = self.decimation
+        self._state = np.zeros((n, self.nstate))
+        self._ctrl = np.zeros((n, k, self.nctrl))
+        self._state_out = np.zeros((n, k, self.nstate))
+        self._sens_out = np.zeros((n, k, m0.nsensordata))
+        self._sens = np.zeros((n, m0.nsensordata))
+        self._warmstart = np.zeros((n, m0.nv))
+        self._force = np.zeros((n, 3))  # external force on the pelvis, world frame
+        self._force_steps = np.zeros(n, dtype=np.int64)
+        self.push_active = np.zeros(n, dtype=bool)  # a push happened this control step
+        self.last_push = np.zeros((n, 2))
+        self.step_count = 0
+        self._readouts: Readouts | None = None
+        self.reset()
+
+    # -- model management -------------------------------------------------------------
+    def _layout(self, m: mujoco.MjModel) -> None:
+        self.nstate = mujoco.mj_stateSize(m, STATE_SPEC)
+        self.nctrl = mujoco.mj_stateSize(m, CONTROL_SPEC)
+        if self.nstate != 1 + m.nq + m.nv + m.na:
+            raise RuntimeError("unexpected MuJoCo state layout")
+        self._base_body = m.body("base_link").id
+        self._xfrc = slice(m.nu + 6 * self._base_body, m.nu + 6 * self._base_body + 3)
+        hinges = mjcf_joint_names(self.spec)
+        self._qadr = np.array([m.jnt_qposadr[m.joint(j).id] for j in self.joint_names])
+        self._vadr = np.array([m.jnt_dofadr[m.joint(j).id] for j in self.joint_names])
+        self._qpos0 = 1
+        self._qvel0 = 1 + m.nq
+        self._floor = m.geom("floor").id
+        del hinges
+
+        def sens(name: str) -> slice:
+            s = m.sensor(name)
+            return slice(int(s.adr[0]), int(s.adr[0] + s.dim[0]))
+
+        self._s_acc = sens("imu_acc")
+        self._s_quat = sens("imu_quat")
+        self._s_tau = np.r_[[sens(f"{j}_tau").start for j in self.joint_names]]
+        feet = self.spec.sensors.foot_sites
+        self._s_foot_pos = [sens(f"{f}_pos") for f in feet]
+        self._s_foot_vel = [sens(f"{f}_vel") for f in feet]
+        self._s_foot_force = [sens(f"{f}_force").start for f in feet]
+
+    def _base_model(self, design: tuple[float, float]) -> mujoco.MjModel:
+        key = (round(design[0], 6), round(design[1], 6))
+        if key not in self._base_models:
+            xml = build_mjcf(key[0], key[1], self._options, self.spec)
+            self._base_models[key] = mujoco.MjModel.from_xml_string(xml)
+        return self._base_models[key]
+
+    def set_designs(self, designs: np.ndarray, ids: np.ndarray | None = None) -> None:
+        """Give robots `ids` new designs (rebuilding only the robots whose design changed).
+        Call `reset(ids)` afterwards: a robot keeps its old state until then."""
+        ids = np.arange(self.n) if ids is None else np.asarray(ids)
+        designs = np.asarray(designs, dtype=np.float64).reshape(len(ids), 2)
+        for i, d in zip(ids, designs, strict=True):
+            if np.array_equal(self.designs[i], d):
+                continue
+            base = self._base_model((float(d[0]), float(d[1])))
+            self.models[i] = copy.copy(base)
+            self.designs[i] = d
+            self.default_pose[i] = self.spec.default_pose(float(d[0]), float(d[1]))
+            self._apply_randomization(i)
+            if self._home_qpos is not None:
+                self._home_qpos[i] = base.key("home").qpos
+        if self._home_qpos is None:
+            self._home_qpos = np.stack([self._base_model(tuple(d)).key("home").qpos
+                                        for d in self.designs])
+
+    def _apply_randomization(self, i: int) -> None:
+        m, b = self.models[i], self._base_model(tuple(self.designs[i]))
+        m.geom_friction[self._floor_id(b), 0] = b.geom_friction[self._floor_id(b), 0] * self.friction[i]
+        base = b.body("base_link").id
+        m.body_mass[base] = b.body_mass[base] + self.added_mass[i]
+        m.body_inertia[base] = b.body_inertia[base] * (m.body_mass[base] / b.body_mass[base])
+        m.body_ipos[base] = b.body_ipos[base] + self.com_offset[i]
+        s = self.kp_scale[i]
+        m.actuator_gainprm[:, 0] = b.actuator_gainprm[:, 0] * s
+        m.actuator_biasprm[:, 1] = b.actuator_biasprm[:, 1] * s
+        m.actuator_biasprm[:, 2] = b.actuator_biasprm[:, 2] * s
+        m.actuator_forcerange[:] = b.actuator_forcerange * self.motor_strength[i][:, None]
+        m.dof_damping[:] = b.dof_damping * self.damping_scale[i]
+
+    @staticmethod
+    def _floor_id(m: mujoco.MjModel) -> int:
+        return m.geom("floor").id
+
+    def randomize(self, ids: np.ndarray | None = None) -> None:
+        """Draw new domain-randomisation parameters for robots `ids` (no-op if disabled)."""
+        r = self.cfg.randomization
+        if not r.enabled:
+            return
+        ids = np.arange(self.n) if ids is None else np.asarray(ids)
+        k = len(ids)
+        u = self._rng.uniform
+        self.friction[ids] = u(*r.floor_friction, k)
+        self.added_mass[ids] = u(*r.added_base_mass_kg, k)
+        self.com_offset[ids] = u(*r.com_offset_m, (k, 3))
+        self.motor_strength[ids] = u(*r.motor_strength, (k, self.nu))
+        self.kp_scale[ids] = u(*r.kp_scale, (k, self.nu))
+        self.damping_scale[ids] = u(*r.joint_damping_scale, k)
+        for i in ids:
+            self._apply_randomization(int(i))
+
+    # -- state ----------------------------------------------------------------------------
+    def reset(self, ids: np.ndarray | None = None, qpos: np.ndarray | None = None,
+              qvel: np.ndarray | None = None) -> None:
+        """Robots `ids` back to their design's standing pose at rest (or the given state).
+        Simulation time is kept: it never jumps back."""
+        ids = np.arange(self.n) if ids is None else np.asarray(ids)
+        if len(ids) == 0:
+            return
+        m0 = self.models[0]
+        q = self._home_qpos[ids] if qpos is None else np.asarray(qpos).reshape(len(ids), m0.nq)
+        v = np.zeros((len(ids), m0.nv)) if qvel is None else np.asarray(qvel).reshape(len(ids), m0.nv)
+        self._state[ids, self._qpos0:self._qpos0 + m0.nq] = q
+        self._state[ids, self._qvel0:self._qvel0 + m0.nv] = v
+        self._ctrl[ids, :, :self.nu] = self.default_pose[ids, None, :]
+        self._force_steps[ids] = 0
+        self._sens[ids] = self._sensors_at(ids)
+        self._readouts = None
+
+    def _sensors_at(self, ids: np.ndarray) -> np.ndarray:
+        """Sensor values of the current state (for readouts right after a reset)."""
+        out = np.zeros((len(ids), self.models[0].nsensordata))
+        d = self._datas[0]
+        for k, i in enumerate(ids):
+            m = self.models[i]
+            mujoco.mj_setState(m, d, self._state[i], STATE_SPEC)
+            d.ctrl[:] = self._ctrl[i, 0, :self.nu]
+            mujoco.mj_forward(m, d)
+            out[k] = d.sensordata
+        return out
+
+    def get_state(self) -> np.ndarray:
+        return self._state.copy()
+
+    def set_state(self, state: np.ndarray) -> None:
+        self._state[:] = state
+        self._sens[:] = self._sensors_at(np.arange(self.n))
+        self._readouts = None
+
+    # -- actions and perturbations --------------------------------------------------------
+    def apply_force(self, ids: np.ndarray, force: np.ndarray, duration_s: float) -> None:
+        """A force (world frame, N) on the pelvis of robots `ids` for `duration_s`."""
+        ids = np.asarray(ids)
+        self._force[ids] = np.asarray(force, dtype=np.float64).reshape(-1, 3)
+        self._force_steps[ids] = max(1, round(duration_s / self.control_dt))
+
+    def kick(self, ids: np.ndarray, velocity_xy: np.ndarray) -> None:
+        """A velocity kick: add `velocity_xy` (m/s, world) to the pelvis of robots `ids`."""
+        ids = np.asarray(ids)
+        self._state[ids, self._qvel0:self._qvel0 + 2] += np.asarray(velocity_xy).reshape(-1, 2)
+        self.last_push[ids] = np.asarray(velocity_xy).reshape(-1, 2)
+        self.push_active[ids] = True
+        self._readouts = None
+
+    def _scheduled_pushes(self) -> None:
+        p = self.cfg.push
+        self.push_active[:] = False
+        if p.interval_s <= 0:
+            return
+        every = max(1, round(p.interval_s / self.control_dt))
+        if self.step_count % every != 0:
+            return
+        if p.shared:
+            v = np.broadcast_to(self._push_rng.uniform(-1, 1, 2) * p.max_velocity_mps, (self.n, 2))
+        else:
+            v = self._push_rng.uniform(-1, 1, (self.n, 2)) * p.max_velocity_mps
+        self.kick(np.arange(self.n), v)
+
+    def step(self, targets: np.ndarray) -> Readouts:
+        """Advance every robot one control period with joint position targets (N, 9)."""
+        self._ctrl[:, :, :self.nu] = np.asarray(targets, dtype=np.float64)[:, None, :]
+        forcing = self._force_steps > 0
+        self._ctrl[:, :, self._xfrc] = np.where(forcing[:, None], self._force, 0.0)[:, None, :]
+        self._force_steps[forcing] -= 1
+        self._pool.rollout(
+            self.models, self._datas, self._state, self._ctrl,
+            control_spec=CONTROL_SPEC, skip_checks=True, nstep=self.decimation,
+            initial_warmstart=self._warmstart, state=self._state_out, sensordata=self._sens_out,
+        )
+        self._state[:] = self._state_out[:, -1]
+        self._sens[:] = self._sens_out[:, -1]
+        self.step_count += 1
+        self._readouts = None
+        self._scheduled_pushes()
+        return self.read()
+
+    # -- readouts -------------------------------------------------------------------------
+    def read(self) -> Readouts:
+        if self._readouts is not None:
+            return self._readouts
+        s, sens, m0 = self._state, self._sens, self.models[0]
+        qpos = s[:, self._qpos0:self._qpos0 + m0.nq]
+        qvel = s[:, self._qvel0:self._qvel0 + m0.nv]
+        quat = qpos[:, 3:7]
+        rot = quat_to_mat(quat)
+        v_world = qvel[:, 0:3]
+        w_body = qvel[:, 3:6]  # free-joint angular velocity is in the body frame
+        qd = s[:, self._qvel0 + self._vadr]
+        tau = sens[:, self._s_tau]
+        self._readouts = Readouts(
+            time=s[:, 0].copy(),
+            base_pos=qpos[:, 0:3].copy(),
+            base_quat=quat.copy(),
+            base_lin_vel_world=v_world.copy(),
+            base_lin_vel_body=np.einsum("nji,nj->ni", rot, v_world),
+            base_ang_vel_body=w_body.copy(),
+            base_ang_vel_world=np.einsum("nij,nj->ni", rot, w_body),
+            projected_gravity=-rot[:, 2, :],
+            imu_acc=sens[:, self._s_acc].copy(),
+            imu_quat=sens[:, self._s_quat].copy(),
+            joint_pos=s[:, self._qpos0 + self._qadr],
+            joint_vel=qd,
+            joint_torque=tau,
+            joint_power=tau * qd,
+            foot_pos=np.stack([sens[:, sl] for sl in self._s_foot_pos], axis=1),
+            foot_vel=np.stack([sens[:, sl] for sl in self._s_foot_vel], axis=1),
+            foot_force=sens[:, self._s_foot_force],
+        )
+        return self._readouts
+
+    def close(self) -> None:
+        self._pool.close() if hasattr(self._pool, "close") else None
