@@ -1,0 +1,396 @@
+"""SERL genetic algorithm over leg lengths (paper Algorithm 1, SPEC §5).
+
+Pure numpy and seedable: every random draw goes through one ``numpy.random.Generator`` so a
+run is reproducible from its seed, and a resumed run (``state_dict``/``load_state_dict``)
+continues exactly as if it had never stopped.
+
+Genotype: binary DNA, ``bits_per_gene`` bits per gene (most significant bit first), genes
+concatenated in the order of ``GAConfig.gene_ranges`` (thigh, shin). Phenotype: each gene's
+integer is decoded linearly over its range and quantised to ``resolution`` (0.01 m), so
+the designs the simulator sees always lie on the manufacturing grid.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "GAConfig",
+    "GeneticAlgorithm",
+    "bit_flip_mutation",
+    "decode",
+    "encode",
+    "fitness_from_rewards",
+    "generation_summary",
+    "grid_values",
+    "quantize",
+    "roulette_select",
+    "single_point_crossover",
+]
+
+# Grid values are rounded to this many decimals so 0.2 + 7 * 0.01 is exactly 0.27.
+_DECIMALS = 10
+
+
+@dataclass(frozen=True)
+class GAConfig:
+    """Hyperparameters of the SERL GA; defaults are the paper's, bar population size.
+
+    ``variance_threshold``: evolution stops once the population's reward variance is below
+    it (0 disables the criterion). ``elite_count``: individuals copied unchanged into the
+    next generation (0 = the paper's plain generational GA).
+    """
+
+    population_size: int = 250
+    bits_per_gene: int = 9
+    gene_ranges: tuple[tuple[float, float], ...] = ((0.20, 0.40), (0.20, 0.40))
+    resolution: float = 0.01
+    crossover_rate: float = 0.8
+    mutation_rate: float = 0.03
+    eps: float = 1e-6
+    variance_threshold: float = 0.0
+    elite_count: int = 0
+
+    def __post_init__(self) -> None:
+        # Normalise lists (e.g. from JSON) to tuples so the config stays hashable.
+        object.__setattr__(
+            self, "gene_ranges", tuple((float(lo), float(hi)) for lo, hi in self.gene_ranges)
+        )
+        if not isinstance(self.population_size, int | np.integer) or self.population_size < 2:
+            raise ValueError(f"population_size must be an int >= 2, got {self.population_size!r}")
+        if not isinstance(self.bits_per_gene, int | np.integer) or not 1 <= self.bits_per_gene <= 32:
+            raise ValueError(f"bits_per_gene must be an int in [1, 32], got {self.bits_per_gene!r}")
+        if len(self.gene_ranges) < 1:
+            raise ValueError("gene_ranges must name at least one gene")
+        if not (math.isfinite(self.resolution) and self.resolution > 0):
+            raise ValueError(f"resolution must be > 0, got {self.resolution!r}")
+        levels = 2**self.bits_per_gene - 1
+        for k, (lo, hi) in enumerate(self.gene_ranges):
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise ValueError(f"gene_ranges[{k}] must be finite with lo < hi, got {(lo, hi)}")
+            steps = (hi - lo) / self.resolution
+            if abs(steps - round(steps)) > 1e-6:
+                raise ValueError(
+                    f"gene_ranges[{k}] width {hi - lo} must be a multiple of "
+                    f"resolution {self.resolution}"
+                )
+            if levels < round(steps):
+                raise ValueError(
+                    f"bits_per_gene={self.bits_per_gene} gives {levels + 1} levels, too few for "
+                    f"the {round(steps) + 1} grid values of gene_ranges[{k}] at resolution "
+                    f"{self.resolution}"
+                )
+        for name in ("crossover_rate", "mutation_rate"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and 0.0 <= value <= 1.0):
+                raise ValueError(f"{name} must be in [0, 1], got {value!r}")
+        if not (math.isfinite(self.eps) and self.eps > 0):
+            raise ValueError(f"eps must be > 0 (keeps every fitness positive), got {self.eps!r}")
+        if not (math.isfinite(self.variance_threshold) and self.variance_threshold >= 0):
+            raise ValueError(f"variance_threshold must be >= 0, got {self.variance_threshold!r}")
+        if not isinstance(self.elite_count, int | np.integer) or not (
+            0 <= self.elite_count < self.population_size
+        ):
+            raise ValueError(
+                f"elite_count must be an int in [0, population_size), got {self.elite_count!r}"
+            )
+
+    @property
+    def n_genes(self) -> int:
+        return len(self.gene_ranges)
+
+    @property
+    def dna_length(self) -> int:
+        return self.n_genes * self.bits_per_gene
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-friendly dict (tuples become lists)."""
+        d = asdict(self)
+        d["gene_ranges"] = [list(r) for r in self.gene_ranges]
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> GAConfig:
+        return cls(**d)
+
+
+# --------------------------------------------------------------------------- genotype
+
+
+def _grid_count(cfg: GAConfig, gene: int) -> int:
+    lo, hi = cfg.gene_ranges[gene]
+    return int(round((hi - lo) / cfg.resolution)) + 1
+
+
+def grid_values(cfg: GAConfig, gene: int) -> np.ndarray:
+    """All quantised values gene ``gene`` can take (both bounds included); for sweeps."""
+    lo, _ = cfg.gene_ranges[gene]
+    return np.round(lo + cfg.resolution * np.arange(_grid_count(cfg, gene)), _DECIMALS)
+
+
+def quantize(designs: np.ndarray, cfg: GAConfig) -> np.ndarray:
+    """Round designs (N, n_genes) to the resolution grid and clip them to the ranges."""
+    x = _as_designs(designs, cfg)
+    out = np.empty_like(x)
+    for g, (lo, _) in enumerate(cfg.gene_ranges):
+        idx = np.clip(np.rint((x[:, g] - lo) / cfg.resolution), 0, _grid_count(cfg, g) - 1)
+        out[:, g] = np.round(lo + cfg.resolution * idx, _DECIMALS)
+    return out
+
+
+def _decode_index_table(cfg: GAConfig, gene: int) -> np.ndarray:
+    """Grid index of every integer 0..2^bits-1 (linear decode, then quantise)."""
+    lo, hi = cfg.gene_ranges[gene]
+    levels = 2**cfg.bits_per_gene - 1
+    cont = lo + (hi - lo) * np.arange(levels + 1) / levels
+    return np.clip(np.rint((cont - lo) / cfg.resolution), 0, _grid_count(cfg, gene) - 1).astype(
+        np.int64
+    )
+
+
+def _encode_int_table(cfg: GAConfig, gene: int) -> np.ndarray:
+    """For each grid index, an integer that decodes to it: the one whose linear decode is
+    nearest the grid value, so a mutation of its low bits is as likely to go up as down."""
+    lo, hi = cfg.gene_ranges[gene]
+    levels = 2**cfg.bits_per_gene - 1
+    table = _decode_index_table(cfg, gene)
+    ints = np.empty(_grid_count(cfg, gene), dtype=np.int64)
+    for j in range(len(ints)):
+        cand = np.flatnonzero(table == j)
+        if cand.size == 0:  # excluded by GAConfig validation; kept as a guard
+            raise ValueError(f"grid value {j} of gene {gene} is not representable")
+        target = (j * cfg.resolution) / (hi - lo) * levels
+        ints[j] = cand[np.argmin(np.abs(cand - target))]
+    return ints
+
+
+def _as_designs(designs: np.ndarray, cfg: GAConfig) -> np.ndarray:
+    x = np.asarray(designs, dtype=np.float64)
+    if x.ndim == 1 and x.shape[0] == cfg.n_genes:
+        x = x[None, :]
+    if x.ndim != 2 or x.shape[1] != cfg.n_genes:
+        raise ValueError(f"designs must have shape (N, {cfg.n_genes}), got {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError("designs contain non-finite values")
+    return x
+
+
+def _as_dna(dna: np.ndarray, cfg: GAConfig) -> np.ndarray:
+    d = np.asarray(dna)
+    if d.ndim != 2 or d.shape[1] != cfg.dna_length:
+        raise ValueError(f"dna must have shape (N, {cfg.dna_length}), got {d.shape}")
+    if d.size and (d.min() < 0 or d.max() > 1):
+        raise ValueError("dna must contain only 0 and 1")
+    return d.astype(np.uint8, copy=False)
+
+
+def encode(designs: np.ndarray, cfg: GAConfig) -> np.ndarray:
+    """Designs (N, n_genes) -> DNA (N, n_genes*bits) uint8, via the quantised design, so
+    ``decode(encode(x)) == quantize(x)`` exactly."""
+    x = _as_designs(designs, cfg)
+    bits = cfg.bits_per_gene
+    weights = 1 << np.arange(bits - 1, -1, -1, dtype=np.int64)
+    dna = np.empty((x.shape[0], cfg.dna_length), dtype=np.uint8)
+    for g, (lo, _) in enumerate(cfg.gene_ranges):
+        idx = np.clip(np.rint((x[:, g] - lo) / cfg.resolution), 0, _grid_count(cfg, g) - 1)
+        ints = _encode_int_table(cfg, g)[idx.astype(np.int64)]
+        dna[:, g * bits : (g + 1) * bits] = (ints[:, None] & weights[None, :]) > 0
+    return dna
+
+
+def decode(dna: np.ndarray, cfg: GAConfig) -> np.ndarray:
+    """DNA (N, n_genes*bits) -> designs (N, n_genes) on the resolution grid."""
+    d = _as_dna(dna, cfg)
+    bits = cfg.bits_per_gene
+    weights = 1 << np.arange(bits - 1, -1, -1, dtype=np.int64)
+    out = np.empty((d.shape[0], cfg.n_genes), dtype=np.float64)
+    for g, (lo, _) in enumerate(cfg.gene_ranges):
+        ints = d[:, g * bits : (g + 1) * bits].astype(np.int64) @ weights
+        idx = _decode_index_table(cfg, g)[ints]
+        out[:, g] = np.round(lo + cfg.resolution * idx, _DECIMALS)
+    return out
+
+
+# --------------------------------------------------------------------------- operators
+
+
+def _as_rewards(rewards: np.ndarray, n: int | None = None) -> np.ndarray:
+    r = np.asarray(rewards, dtype=np.float64)
+    if r.ndim != 1 or r.size == 0:
+        raise ValueError(f"rewards must be a non-empty 1-D array, got shape {r.shape}")
+    if n is not None and r.size != n:
+        raise ValueError(f"got {r.size} rewards for {n} designs")
+    if not np.all(np.isfinite(r)):
+        raise ValueError("rewards contain non-finite values")
+    return r
+
+
+def fitness_from_rewards(rewards: np.ndarray, eps: float = 1e-6) -> np.ndarray:
+    """``R - min(R) + eps``: shift so the worst individual keeps a tiny, non-zero chance."""
+    r = _as_rewards(rewards)
+    return r - r.min() + eps
+
+
+def roulette_select(fitness: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``n`` indices drawn with replacement, ``p_i = f_i / sum(f)``."""
+    f = np.asarray(fitness, dtype=np.float64)
+    if f.ndim != 1 or f.size == 0 or not np.all(np.isfinite(f)) or np.any(f < 0):
+        raise ValueError("fitness must be a non-empty 1-D array of finite values >= 0")
+    total = f.sum()
+    if total <= 0:
+        raise ValueError("fitness must have a positive sum")
+    if n < 0:
+        raise ValueError(f"n must be >= 0, got {n}")
+    # Inverse-CDF sampling; searchsorted side='right' never picks a zero-fitness entry.
+    cdf = np.cumsum(f / total)
+    idx = np.searchsorted(cdf, rng.random(n) * cdf[-1], side="right")
+    return np.minimum(idx, f.size - 1).astype(np.int64)
+
+
+def single_point_crossover(
+    parents_a: np.ndarray, parents_b: np.ndarray, rate: float, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """Pair ``parents_a[k]`` with ``parents_b[k]``; with probability ``rate`` swap their
+    tails after one cut point in 1..L-1 over the whole DNA, else copy them unchanged."""
+    a = np.asarray(parents_a, dtype=np.uint8)
+    b = np.asarray(parents_b, dtype=np.uint8)
+    if a.shape != b.shape or a.ndim != 2:
+        raise ValueError(f"parents must be two (P, L) arrays of equal shape, got {a.shape}, {b.shape}")
+    if not 0.0 <= rate <= 1.0:
+        raise ValueError(f"rate must be in [0, 1], got {rate}")
+    n_pairs, length = a.shape
+    do_cross = rng.random(n_pairs) < rate
+    cuts = rng.integers(1, max(length, 2), size=n_pairs)
+    tail = (np.arange(length)[None, :] >= cuts[:, None]) & do_cross[:, None]
+    child_a = np.where(tail, b, a)
+    child_b = np.where(tail, a, b)
+    return child_a, child_b
+
+
+def bit_flip_mutation(dna: np.ndarray, rate: float, rng: np.random.Generator) -> np.ndarray:
+    """Flip each bit independently with probability ``rate`` (returns a new array)."""
+    d = np.asarray(dna, dtype=np.uint8)
+    if not 0.0 <= rate <= 1.0:
+        raise ValueError(f"rate must be in [0, 1], got {rate}")
+    return d ^ (rng.random(d.shape) < rate).astype(np.uint8)
+
+
+def generation_summary(
+    designs: np.ndarray, rewards: np.ndarray, eps: float = 1e-6
+) -> dict[str, float]:
+    """Per-generation statistics under the history.csv column names (first two genes are
+    thigh and shin), so the trainer and the plots agree on their meaning."""
+    x = np.asarray(designs, dtype=np.float64)
+    r = _as_rewards(rewards, x.shape[0])
+    fit = fitness_from_rewards(r, eps)
+    b = int(np.argmax(r))
+    return {
+        "mean_reward": float(r.mean()),
+        "max_fitness": float(fit.max()),
+        "best_thigh_m": float(x[b, 0]),
+        "best_shin_m": float(x[b, 1]),
+        "mean_thigh_m": float(x[:, 0].mean()),
+        "mean_shin_m": float(x[:, 1].mean()),
+        "reward_var": float(r.var()),
+    }
+
+
+# --------------------------------------------------------------------------- GA
+
+
+class GeneticAlgorithm:
+    """The SERL GA: roulette selection, single-point crossover, bit-flip mutation."""
+
+    def __init__(self, cfg: GAConfig | None = None, seed: int | None = 0) -> None:
+        self.cfg = cfg if cfg is not None else GAConfig()
+        self.seed = seed
+        self.rng = np.random.default_rng(seed)
+        self.generation = 0
+
+    # Thin wrappers so callers need only the GA object.
+    def encode(self, designs: np.ndarray) -> np.ndarray:
+        return encode(designs, self.cfg)
+
+    def decode(self, dna: np.ndarray) -> np.ndarray:
+        return decode(dna, self.cfg)
+
+    def quantize(self, designs: np.ndarray) -> np.ndarray:
+        return quantize(designs, self.cfg)
+
+    def initial_population(self) -> np.ndarray:
+        """(population_size, n_genes) designs, uniform over each range, on the grid.
+
+        Drawn uniformly over the grid values (not over DNA integers) so both bounds are as
+        likely as interior values.
+        """
+        cols = []
+        for g in range(self.cfg.n_genes):
+            values = grid_values(self.cfg, g)
+            cols.append(values[self.rng.integers(0, values.size, size=self.cfg.population_size)])
+        return np.stack(cols, axis=1)
+
+    def next_generation(self, designs: np.ndarray, rewards: np.ndarray) -> np.ndarray:
+        """One GA step: fitness, roulette selection, crossover, mutation -> new designs of the
+        same size. ``rewards[i]`` is individual i's accumulated reward."""
+        x = _as_designs(designs, self.cfg)
+        n = x.shape[0]
+        r = _as_rewards(rewards, n)
+        fit = fitness_from_rewards(r, self.cfg.eps)
+        n_elite = min(self.cfg.elite_count, n - 1)
+        n_children = n - n_elite
+        n_pairs = (n_children + 1) // 2
+        parents = self.encode(x[roulette_select(fit, 2 * n_pairs, self.rng)])
+        child_a, child_b = single_point_crossover(
+            parents[:n_pairs], parents[n_pairs:], self.cfg.crossover_rate, self.rng
+        )
+        children = np.concatenate([child_a, child_b])[:n_children]
+        children = bit_flip_mutation(children, self.cfg.mutation_rate, self.rng)
+        new = self.decode(children)
+        if n_elite:
+            elite = np.argsort(-r, kind="stable")[:n_elite]
+            new = np.concatenate([self.quantize(x[elite]), new])
+        self.generation += 1
+        return new
+
+    def converged(self, rewards: np.ndarray) -> bool:
+        """Paper's stop criterion: population reward variance below the threshold."""
+        return bool(np.var(_as_rewards(rewards)) < self.cfg.variance_threshold)
+
+    def best(self, designs: np.ndarray, rewards: np.ndarray) -> tuple[tuple[float, ...], float]:
+        """(design, reward) of the highest-reward individual (first one on ties)."""
+        x = _as_designs(designs, self.cfg)
+        r = _as_rewards(rewards, x.shape[0])
+        i = int(np.argmax(r))
+        return tuple(float(v) for v in x[i]), float(r[i])
+
+    def state_dict(self) -> dict[str, Any]:
+        """JSON-serialisable state, RNG included, so a resumed run continues identically."""
+        return {
+            "config": self.cfg.to_dict(),
+            "seed": self.seed,
+            "generation": self.generation,
+            "rng_state": self.rng.bit_generator.state,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore ``state_dict()`` output; the config must match this GA's."""
+        cfg = GAConfig.from_dict(state["config"])
+        if cfg != self.cfg:
+            raise ValueError(f"state_dict config {cfg} differs from this GA's {self.cfg}")
+        rng_state = state["rng_state"]
+        kind = rng_state.get("bit_generator")
+        if kind != type(self.rng.bit_generator).__name__:
+            self.rng = np.random.Generator(getattr(np.random, kind)())
+        self.rng.bit_generator.state = rng_state
+        self.seed = state.get("seed")
+        self.generation = int(state["generation"])
+
+    @classmethod
+    def from_state_dict(cls, state: dict[str, Any]) -> GeneticAlgorithm:
+        ga = cls(GAConfig.from_dict(state["config"]), seed=None)
+        ga.load_state_dict(state)
+        return ga

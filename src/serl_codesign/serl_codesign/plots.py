@@ -1,0 +1,262 @@
+"""Figures of the SERL paper, drawn from the data a run writes.
+
+``plot_history`` reads history.csv (one row per evolution iteration) and draws the paper's
+reward/fitness curve, the thigh/shin length curve and the population's length
+distribution; ``plot_sweep`` draws the reward over the whole design grid (paper Figs.
+base3D/speed3D) with the GA's answer on it. The Agg backend is forced so this runs on
+headless training machines.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+__all__ = ["HISTORY_COLUMNS", "HistoryData", "plot_history", "plot_sweep", "read_history"]
+
+HISTORY_COLUMNS = (
+    "iteration",
+    "env_steps",
+    "wall_time_s",
+    "mean_reward",
+    "max_fitness",
+    "best_thigh_m",
+    "best_shin_m",
+    "mean_thigh_m",
+    "mean_shin_m",
+    "reward_var",
+    "designs",
+    "rewards",
+)
+_DPI = 120
+
+
+@dataclass
+class HistoryData:
+    """history.csv as arrays; ``designs[k]`` is generation k's (N_k, 2) population."""
+
+    iteration: np.ndarray
+    env_steps: np.ndarray
+    mean_reward: np.ndarray
+    max_fitness: np.ndarray
+    best_thigh: np.ndarray
+    best_shin: np.ndarray
+    mean_thigh: np.ndarray
+    mean_shin: np.ndarray
+    reward_var: np.ndarray
+    designs: list[np.ndarray]
+    rewards: list[np.ndarray]
+
+
+def read_history(history_csv: Path) -> HistoryData:
+    """Parse history.csv; fails loudly on missing columns or an empty file."""
+    with Path(history_csv).open(newline="") as fh:
+        reader = csv.DictReader(fh)
+        missing = [c for c in HISTORY_COLUMNS if c not in (reader.fieldnames or [])]
+        if missing:
+            raise ValueError(f"{history_csv}: missing columns {missing}")
+        rows = list(reader)
+    if not rows:
+        raise ValueError(f"{history_csv}: no rows")
+    rows.sort(key=lambda r: float(r["iteration"]))
+
+    def col(name: str) -> np.ndarray:
+        return np.array([float(r[name]) for r in rows], dtype=np.float64)
+
+    designs = [np.asarray(json.loads(r["designs"]), dtype=np.float64).reshape(-1, 2) for r in rows]
+    rewards = [np.asarray(json.loads(r["rewards"]), dtype=np.float64).ravel() for r in rows]
+    return HistoryData(
+        iteration=col("iteration"),
+        env_steps=col("env_steps"),
+        mean_reward=col("mean_reward"),
+        max_fitness=col("max_fitness"),
+        best_thigh=col("best_thigh_m"),
+        best_shin=col("best_shin_m"),
+        mean_thigh=col("mean_thigh_m"),
+        mean_shin=col("mean_shin_m"),
+        reward_var=col("reward_var"),
+        designs=designs,
+        rewards=rewards,
+    )
+
+
+def _save(fig: plt.Figure, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=_DPI)
+    plt.close(fig)
+    return path
+
+
+def _plot_reward_fitness(h: HistoryData, path: Path) -> Path:
+    """Paper: mean reward rises while max fitness (reward spread) falls as it converges."""
+    fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
+    ax.plot(h.env_steps, h.mean_reward, color="tab:blue", marker=".", label="mean reward")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("population mean reward", color="tab:blue")
+    ax.tick_params(axis="y", labelcolor="tab:blue")
+    ax2 = ax.twinx()
+    ax2.plot(h.env_steps, h.max_fitness, color="tab:red", marker=".", label="max fitness")
+    ax2.set_ylabel("population max fitness", color="tab:red")
+    ax2.tick_params(axis="y", labelcolor="tab:red")
+    lines = ax.get_lines() + ax2.get_lines()
+    ax.legend(lines, [ln.get_label() for ln in lines], loc="best")
+    ax.set_title("Reward and maximum fitness")
+    ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def _plot_lengths(h: HistoryData, path: Path) -> Path:
+    """Population mean ±1 std and the best individual, per gene, against env steps."""
+    std = np.array([d.std(axis=0) if d.size else [np.nan, np.nan] for d in h.designs])
+    fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
+    for k, (name, mean, best, color) in enumerate(
+        (
+            ("thigh", h.mean_thigh, h.best_thigh, "tab:blue"),
+            ("shin", h.mean_shin, h.best_shin, "tab:orange"),
+        )
+    ):
+        ax.plot(h.env_steps, mean, color=color, label=f"{name} mean")
+        ax.fill_between(
+            h.env_steps, mean - std[:, k], mean + std[:, k], color=color, alpha=0.2,
+            label=f"{name} ±1 std",
+        )
+        ax.plot(h.env_steps, best, color=color, ls="--", marker=".", label=f"{name} best")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("length [m]")
+    ax.set_title(
+        f"Thigh and shin length (final best: {h.best_thigh[-1]:.2f} / {h.best_shin[-1]:.2f} m)"
+    )
+    ax.legend(loc="best", fontsize="small", ncol=2)
+    ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def _bin_edges(values: np.ndarray, resolution: float, max_bins: int = 100) -> np.ndarray:
+    """Edges centred on the resolution grid (one bin per 0.01 m value) when that is few
+    enough bins, else ``max_bins`` even bins."""
+    lo, hi = float(np.min(values)), float(np.max(values))
+    n = int(round((hi - lo) / resolution)) + 1
+    if n <= max_bins:
+        return lo - resolution / 2 + resolution * np.arange(n + 1)
+    return np.linspace(lo, hi, max_bins + 1)
+
+
+def _plot_population(h: HistoryData, path: Path, resolution: float) -> Path:
+    """Scatter of all individuals coloured by generation, plus per-generation histograms of
+    each gene as heat maps: shows the population going from scattered to concentrated."""
+    gens = np.concatenate([np.full(len(d), k) for k, d in enumerate(h.designs)])
+    pts = np.concatenate(h.designs) if gens.size else np.zeros((0, 2))
+    fig, axes = plt.subplots(1, 3, figsize=(16, 4.8), constrained_layout=True)
+    ax = axes[0]
+    if pts.size:
+        # Jitter by a fraction of the grid so stacked grid points stay visible.
+        jitter = np.random.default_rng(0).uniform(-0.25, 0.25, pts.shape) * resolution
+        sc = ax.scatter(
+            pts[:, 0] + jitter[:, 0], pts[:, 1] + jitter[:, 1], c=gens, cmap="viridis",
+            s=10, alpha=0.6, vmin=0, vmax=max(len(h.designs) - 1, 1),
+        )
+        fig.colorbar(sc, ax=ax, label="generation")
+    ax.plot(h.best_thigh[-1], h.best_shin[-1], marker="*", ms=16, color="red", mec="k",
+            ls="none", label="final best")
+    ax.set_xlabel("thigh length [m]")
+    ax.set_ylabel("shin length [m]")
+    ax.set_title("Population over generations")
+    ax.legend(loc="best")
+    ax.grid(alpha=0.3)
+
+    n_gen = len(h.designs)
+    for k, (ax, name) in enumerate(zip(axes[1:], ("thigh", "shin"), strict=True)):
+        ax.set_title(f"{name} length distribution")
+        ax.set_xlabel("generation")
+        ax.set_ylabel(f"{name} length [m]")
+        if not pts.size:
+            continue
+        edges = _bin_edges(pts[:, k], resolution)
+        freq = np.zeros((len(edges) - 1, n_gen))
+        for g, d in enumerate(h.designs):
+            if len(d):
+                freq[:, g] = np.histogram(d[:, k], bins=edges)[0] / len(d)
+        mesh = ax.pcolormesh(np.arange(n_gen + 1) - 0.5, edges, freq, cmap="magma",
+                             shading="flat")
+        fig.colorbar(mesh, ax=ax, label="fraction of population")
+    return _save(fig, path)
+
+
+def plot_history(history_csv: Path, out_dir: Path, resolution: float = 0.01) -> list[Path]:
+    """Write reward_fitness.png, lengths.png and population.png into ``out_dir``."""
+    h = read_history(Path(history_csv))
+    out_dir = Path(out_dir)
+    return [
+        _plot_reward_fitness(h, out_dir / "reward_fitness.png"),
+        _plot_lengths(h, out_dir / "lengths.png"),
+        _plot_population(h, out_dir / "population.png", resolution),
+    ]
+
+
+def plot_sweep(
+    sweep: dict[str, Any], out_png: Path, ga_design: tuple[float, float] | None = None
+) -> Path:
+    """Reward over the (thigh, shin) grid as a heat map and a 3D surface, with the grid
+    optimum and the GA's answer marked, so one can see whether the GA found the optimum.
+
+    ``sweep["reward"][i][j]`` is the reward of (thigh_m[i], shin_m[j]); NaN = not evaluated.
+    """
+    thigh = np.asarray(sweep["thigh_m"], dtype=np.float64)
+    shin = np.asarray(sweep["shin_m"], dtype=np.float64)
+    reward = np.asarray(sweep["reward"], dtype=np.float64)
+    if reward.shape != (thigh.size, shin.size):
+        raise ValueError(
+            f"sweep reward has shape {reward.shape}, expected (len(thigh_m), len(shin_m)) = "
+            f"{(thigh.size, shin.size)}"
+        )
+    if not np.any(np.isfinite(reward)):
+        raise ValueError("sweep reward has no finite value")
+    i, j = np.unravel_index(np.nanargmax(np.where(np.isfinite(reward), reward, np.nan)),
+                            reward.shape)
+    opt = (float(thigh[i]), float(shin[j]))
+
+    fig = plt.figure(figsize=(13, 5), constrained_layout=True)
+    ax = fig.add_subplot(1, 2, 1)
+    mesh = ax.pcolormesh(thigh, shin, reward.T, cmap="viridis", shading="nearest")
+    fig.colorbar(mesh, ax=ax, label="reward")
+    ax.plot(*opt, marker="*", ms=18, color="red", mec="k", ls="none",
+            label=f"grid optimum ({opt[0]:.2f}, {opt[1]:.2f}): {reward[i, j]:.3g}")
+    if ga_design is not None:
+        ax.plot(ga_design[0], ga_design[1], marker="X", ms=13, color="white", mec="k",
+                ls="none", label=f"GA ({ga_design[0]:.2f}, {ga_design[1]:.2f})")
+    ax.set_xlabel("thigh length [m]")
+    ax.set_ylabel("shin length [m]")
+    ax.set_title("Reward within the design space")
+    ax.legend(loc="best", fontsize="small")
+
+    ax3 = fig.add_subplot(1, 2, 2, projection="3d")
+    tt, ss = np.meshgrid(thigh, shin, indexing="ij")
+    ax3.plot_surface(tt, ss, np.ma.masked_invalid(reward), cmap="viridis", alpha=0.85)
+    ax3.scatter([opt[0]], [opt[1]], [reward[i, j]], marker="*", s=150, color="red")
+    if ga_design is not None:
+        ga_r = _nearest_reward(thigh, shin, reward, ga_design)
+        if math.isfinite(ga_r):
+            ax3.scatter([ga_design[0]], [ga_design[1]], [ga_r], marker="X", s=100, color="k")
+    ax3.set_xlabel("thigh [m]")
+    ax3.set_ylabel("shin [m]")
+    ax3.set_zlabel("reward")
+    return _save(fig, Path(out_png))
+
+
+def _nearest_reward(
+    thigh: np.ndarray, shin: np.ndarray, reward: np.ndarray, design: tuple[float, float]
+) -> float:
+    i = int(np.argmin(np.abs(thigh - design[0])))
+    j = int(np.argmin(np.abs(shin - design[1])))
+    return float(reward[i, j])

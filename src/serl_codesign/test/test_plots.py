@@ -1,0 +1,95 @@
+"""Tests for the SERL figures: synthetic history.csv and sweep in, valid PNGs out."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from serl_codesign.evolution import GAConfig, GeneticAlgorithm, generation_summary
+from serl_codesign.plots import HISTORY_COLUMNS, plot_history, plot_sweep, read_history
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def assert_png(path: Path, min_bytes: int = 5_000) -> None:
+    assert path.exists(), path
+    data = path.read_bytes()
+    assert data[:8] == PNG_MAGIC, f"{path} is not a PNG"
+    assert len(data) > min_bytes, f"{path} is suspiciously small ({len(data)} B)"
+
+
+def reward(x: np.ndarray) -> np.ndarray:
+    return -((x[:, 0] - 0.31) ** 2 + (x[:, 1] - 0.36) ** 2)
+
+
+def write_history(path: Path, generations: int = 8, population: int = 24) -> None:
+    """A real (tiny) GA run on an analytic reward, written as the trainer would."""
+    ga = GeneticAlgorithm(GAConfig(population_size=population), seed=0)
+    x = ga.initial_population()
+    with path.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=HISTORY_COLUMNS)
+        writer.writeheader()
+        for it in range(generations):
+            r = reward(x)
+            writer.writerow(
+                {
+                    "iteration": it,
+                    "env_steps": (it + 1) * 96 * 10 * population,
+                    "wall_time_s": 1.5 * it,
+                    **generation_summary(x, r),
+                    "designs": json.dumps(x.tolist()),
+                    "rewards": json.dumps(r.tolist()),
+                }
+            )
+            x = ga.next_generation(x, r)
+
+
+def test_plot_history_writes_three_pngs(tmp_path: Path) -> None:
+    csv_path = tmp_path / "history.csv"
+    write_history(csv_path)
+    assert '"[[' in csv_path.read_text()  # the csv module quoted the JSON columns
+    h = read_history(csv_path)
+    assert len(h.designs) == 8 and h.designs[0].shape == (24, 2)
+    out = plot_history(csv_path, tmp_path / "figs")
+    assert [p.name for p in out] == ["reward_fitness.png", "lengths.png", "population.png"]
+    for p in out:
+        assert p.parent == tmp_path / "figs"
+        assert_png(p)
+
+
+def test_plot_history_single_row(tmp_path: Path) -> None:
+    csv_path = tmp_path / "history.csv"
+    write_history(csv_path, generations=1, population=4)
+    for p in plot_history(csv_path, tmp_path):
+        assert_png(p, min_bytes=2_000)
+
+
+def test_plot_history_rejects_missing_columns(tmp_path: Path) -> None:
+    csv_path = tmp_path / "history.csv"
+    csv_path.write_text("iteration,env_steps\n0,10\n")
+    with pytest.raises(ValueError, match="missing columns"):
+        plot_history(csv_path, tmp_path)
+
+
+def test_plot_sweep(tmp_path: Path) -> None:
+    thigh = np.round(np.arange(0.20, 0.4001, 0.02), 2)
+    shin = np.round(np.arange(0.20, 0.4001, 0.01), 2)
+    t, s = np.meshgrid(thigh, shin, indexing="ij")
+    r = -((t - 0.31) ** 2 + (s - 0.36) ** 2)
+    r[0, 0] = np.nan  # an unevaluated cell must not break the figure
+    sweep = {"thigh_m": thigh.tolist(), "shin_m": shin.tolist(), "reward": r.tolist(),
+             "task": "synthetic"}
+    out = plot_sweep(json.loads(json.dumps(sweep)), tmp_path / "sweep" / "sweep.png",
+                     ga_design=(0.31, 0.36))
+    assert out == tmp_path / "sweep" / "sweep.png"
+    assert_png(out)
+    assert_png(plot_sweep(sweep, tmp_path / "no_ga.png", None))
+
+
+def test_plot_sweep_rejects_bad_shape(tmp_path: Path) -> None:
+    sweep = {"thigh_m": [0.2, 0.3], "shin_m": [0.2, 0.3, 0.4], "reward": [[0.0, 1.0]] * 3}
+    with pytest.raises(ValueError, match="shape"):
+        plot_sweep(sweep, tmp_path / "bad.png", None)
