@@ -1,0 +1,1 @@
+"""Wow Orin bringup: rosbag2-compatible MCAP recording, replay and inspection, launch files."""
