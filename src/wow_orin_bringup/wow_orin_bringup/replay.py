@@ -1,0 +1,198 @@
+"""`ros2 run wow_orin_bringup replay NAME`: publish a bag's messages with their original timing.
+
+Messages are published as the recorded CDR bytes (never deserialized), on a schedule taken
+from their log times: `--rate` scales it, `--start`/`--duration` cut a window, `--loop`
+repeats. `--clock` publishes the bag time on /clock for nodes with use_sim_time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import struct
+import sys
+import time
+from collections.abc import Iterator
+from typing import Any
+
+import rclpy
+from mcap.exceptions import McapError
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
+
+from .bag_reader import Bag, BagError, BagMessage
+from .msgdefs import MsgDefError, import_message_class
+from .qos import publisher_qos
+
+_stop = False
+
+
+def _request_stop(_signum: int, _frame: Any) -> None:
+    global _stop
+    _stop = True
+
+
+def sleep_until(t: float) -> bool:
+    """Sleep to monotonic time t, the last 0.2 ms spinning (sleep overshoot is ~0.1 ms);
+    False if a stop was requested."""
+    while not _stop:
+        d = t - time.monotonic()
+        if d <= 0:
+            return True
+        if d > 0.0004:
+            time.sleep(min(d - 0.0002, 0.1))
+    return False
+
+
+def parse_remaps(items: list[str]) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for item in items:
+        if ":=" not in item:
+            raise ValueError(f"bad remapping {item!r}: expected FROM:=TO")
+        src, dst = item.split(":=", 1)
+        out["/" + src.lstrip("/")] = "/" + dst.lstrip("/")
+    return out
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="replay", description=__doc__.splitlines()[0])
+    p.add_argument("bag", help="bag directory, or a .mcap/.db3 file")
+    p.add_argument("-r", "--rate", type=float, default=1.0, help="playback speed factor")
+    p.add_argument("--start", type=float, default=0.0,
+                   help="start this many seconds after the bag's first message")
+    p.add_argument("--duration", type=float, help="play only this many seconds of the bag")
+    p.add_argument("-l", "--loop", action="store_true", help="repeat until interrupted")
+    p.add_argument("--topics", nargs="+", help="replay only these topics")
+    p.add_argument("--remap", nargs="+", default=[], metavar="FROM:=TO",
+                   help="publish topic FROM as TO")
+    p.add_argument("--clock", type=float, nargs="?", const=40.0, default=0.0, metavar="HZ",
+                   help="publish bag time on /clock at HZ (default 40 when given)")
+    p.add_argument("--delay", type=float, default=0.0,
+                   help="seconds to wait after creating publishers (discovery) before playing")
+    p.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
+                   help="before playing, wait (up to 10 s) until every topic has N subscribers")
+    p.add_argument("--recover", action="store_true",
+                   help="play the completed chunks of a truncated (killed) recording")
+    args = p.parse_args(argv)
+    if args.rate <= 0:
+        p.error("--rate must be positive")
+    return args
+
+
+class Player:
+    """Publishers for the selected topics and the timed publish loop."""
+
+    def __init__(self, node: Node, bag: Bag, args: argparse.Namespace) -> None:
+        self.node, self.bag, self.args = node, bag, args
+        info = bag.info()
+        self.info = info
+        remaps = parse_remaps(args.remap)
+        names = set(info.topics)
+        if args.topics:
+            wanted = {"/" + t.lstrip("/") for t in args.topics}
+            unknown = wanted - names
+            if unknown:
+                raise BagError(f"topics not in the bag: {', '.join(sorted(unknown))}")
+            names = wanted
+        self.publishers: dict[str, Any] = {}
+        for name in sorted(names):
+            t = info.topics[name]
+            try:
+                cls = import_message_class(t.type)
+            except MsgDefError as exc:
+                print(f"replay: warning: skipping {name}: {exc}", file=sys.stderr)
+                continue
+            self.publishers[name] = node.create_publisher(
+                cls, remaps.get(name, name), publisher_qos(t.qos))
+        if not self.publishers:
+            raise BagError(f"{bag.path}: nothing to replay (no playable topics selected)")
+        self.clock_pub = None
+        if args.clock > 0:
+            from rosgraph_msgs.msg import Clock
+
+            self.clock_pub = node.create_publisher(Clock, "/clock", QoSProfile(depth=10))
+            self._clock_cls = Clock
+        self.published = 0
+
+    def wait_ready(self) -> None:
+        n = self.args.wait_for_subscribers
+        deadline = time.monotonic() + 10.0
+        while n and not _stop and time.monotonic() < deadline and any(
+                p.get_subscription_count() < n for p in self.publishers.values()):
+            time.sleep(0.01)
+        if self.args.delay > 0:
+            sleep_until(time.monotonic() + self.args.delay)
+
+    def _window(self) -> tuple[int, int | None]:
+        start = self.info.start_ns + int(self.args.start * 1e9)
+        end = start + int(self.args.duration * 1e9) if self.args.duration is not None else None
+        return start, end
+
+    def _messages(self) -> Iterator[BagMessage]:
+        start, end = self._window()
+        return self.bag.messages(self.publishers.keys(), start, end)
+
+    def _publish_clock(self, bag_ns: int) -> None:
+        msg = self._clock_cls()
+        msg.clock.sec, msg.clock.nanosec = divmod(bag_ns, 1_000_000_000)
+        self.clock_pub.publish(msg)
+
+    def play_once(self) -> None:
+        rate = self.args.rate
+        base, _ = self._window()
+        t0 = time.monotonic()
+        clock_period = 1.0 / self.args.clock if self.clock_pub else 0.0
+        next_clock = t0
+        pubs = self.publishers
+        for m in self._messages():
+            due = t0 + (m.log_time - base) / 1e9 / rate
+            while self.clock_pub is not None and next_clock <= due:
+                if not sleep_until(next_clock):
+                    return
+                self._publish_clock(base + int((next_clock - t0) * rate * 1e9))
+                next_clock += clock_period
+            if not sleep_until(due):
+                return
+            pubs[m.topic].publish(m.data)
+            self.published += 1
+        if self.clock_pub is not None and not _stop:
+            self._publish_clock(base + int((time.monotonic() - t0) * rate * 1e9))
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv if argv is None else argv
+    args = parse_args(remove_ros_args(argv)[1:])
+    try:
+        parse_remaps(args.remap)
+        bag = Bag(args.bag, recover=args.recover)
+    except (BagError, ValueError, OSError) as exc:
+        print(f"replay: error: {exc}", file=sys.stderr)
+        return 2
+    signal.signal(signal.SIGINT, _request_stop)
+    signal.signal(signal.SIGTERM, _request_stop)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    node = Node("wow_orin_player")
+    t_start = time.monotonic()
+    try:
+        player = Player(node, bag, args)
+        player.wait_ready()
+        while not _stop:
+            player.play_once()
+            if not args.loop:
+                break
+        print(f"Replayed {player.published} messages from {bag.path} "
+              f"in {time.monotonic() - t_start:.2f} s")
+        time.sleep(0.1)  # let reliable writers hand the last samples to the readers
+        return 0
+    except (BagError, McapError, struct.error, ValueError, EOFError, OSError) as exc:
+        print(f"replay: error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
