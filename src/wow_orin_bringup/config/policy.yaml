@@ -1,0 +1,5 @@
+# wow_orin_policy policy_node parameters: everything (gains, default pose, joint order,
+# observation layout) comes from the design bundle (SPEC §6).
+policy_node:
+  ros__parameters:
+    bundle: ""              # design bundle directory; set it on the command line or here

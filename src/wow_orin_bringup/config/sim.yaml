@@ -1,0 +1,12 @@
+# wow_orin_sim sim_node parameters (SPEC §4). Leg lengths come from `bundle` when it is set;
+# thigh/shin are used only with an empty bundle.
+sim_node:
+  ros__parameters:
+    thigh: 0.30             # m
+    shin: 0.30              # m
+    bundle: ""              # design bundle directory (design.json thigh_m/shin_m)
+    physics_dt: 0.005       # s
+    control_dt: 0.02        # s, 50 Hz policy period
+    real_time_factor: 1.0   # 1 real time, 0 as fast as possible
+    lockstep: false         # true: advance one control period per command
+    command_timeout: 0.5    # s of command silence before the damped safe state
