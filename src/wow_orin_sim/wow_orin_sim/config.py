@@ -51,6 +51,10 @@ class EngineConfig:
     control_dt: float = 0.02
     n_threads: int = 0  # 0: one per CPU core
     coupling: str = "parallel"
+    # Per-joint PD gain overrides by joint name (passed to ModelOptions); empty = the
+    # description's joint table. The sim node fills them from its `kp`/`kd` parameters.
+    kp: dict[str, float] = field(default_factory=dict)
+    kd: dict[str, float] = field(default_factory=dict)
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
     push: PushConfig = field(default_factory=PushConfig)
 
@@ -62,6 +66,10 @@ class EngineConfig:
             raise ValueError(
                 f"control_dt ({self.control_dt}) must be a whole multiple of physics_dt "
                 f"({self.physics_dt})")
+        for name, gains in (("kp", self.kp), ("kd", self.kd)):
+            for joint, g in gains.items():
+                if not (isinstance(g, int | float) and g >= 0 and g < float("inf")):
+                    raise ValueError(f"{name}[{joint}] must be a finite number >= 0, got {g!r}")
 
     @property
     def decimation(self) -> int:

@@ -48,20 +48,31 @@ class Readouts:
     foot_force: np.ndarray  # (N, 2) normal contact force, N
 
 
+def _quat_map() -> tuple[np.ndarray, np.ndarray]:
+    """R = c + (q q^T).ravel() @ A: every rotation-matrix entry is a constant plus a linear
+    combination of products q_i q_j, so the batch conversion is one outer product and one
+    matrix product instead of dozens of small numpy ops (it dominated N = 1 readouts)."""
+    a = np.zeros((4, 4, 9))
+    c = np.array([1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0])
+    w, x, y, z = range(4)
+    terms = {  # entry: [(coef, i, j)] with R = c + sum coef * q_i q_j
+        0: [(-2, y, y), (-2, z, z)], 1: [(2, x, y), (-2, w, z)], 2: [(2, x, z), (2, w, y)],
+        3: [(2, x, y), (2, w, z)], 4: [(-2, x, x), (-2, z, z)], 5: [(2, y, z), (-2, w, x)],
+        6: [(2, x, z), (-2, w, y)], 7: [(2, y, z), (2, w, x)], 8: [(-2, x, x), (-2, y, y)],
+    }
+    for k, ts in terms.items():
+        for coef, i, j in ts:
+            a[i, j, k] += coef
+    return c, a.reshape(16, 9)
+
+
+_QUAT_C, _QUAT_A = _quat_map()
+
+
 def quat_to_mat(q: np.ndarray) -> np.ndarray:
     """(N, 4) w x y z -> (N, 3, 3) rotation matrices (body -> world)."""
-    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    r = np.empty((len(q), 3, 3))
-    r[:, 0, 0] = 1 - 2 * (y * y + z * z)
-    r[:, 0, 1] = 2 * (x * y - w * z)
-    r[:, 0, 2] = 2 * (x * z + w * y)
-    r[:, 1, 0] = 2 * (x * y + w * z)
-    r[:, 1, 1] = 1 - 2 * (x * x + z * z)
-    r[:, 1, 2] = 2 * (y * z - w * x)
-    r[:, 2, 0] = 2 * (x * z - w * y)
-    r[:, 2, 1] = 2 * (y * z + w * x)
-    r[:, 2, 2] = 1 - 2 * (x * x + y * y)
-    return r
+    qq = (q[:, :, None] * q[:, None, :]).reshape(len(q), 16)
+    return (qq @ _QUAT_A + _QUAT_C).reshape(len(q), 3, 3)
 
 
 class BatchedEngine:
@@ -76,7 +87,12 @@ class BatchedEngine:
         self.decimation = self.cfg.decimation
         self.control_dt = self.cfg.control_dt
         self.joint_names = self.spec.joint_names
-        self._options = ModelOptions(timestep=self.cfg.physics_dt, coupling=self.cfg.coupling)
+        unknown = (set(self.cfg.kp) | set(self.cfg.kd)) - set(self.joint_names)
+        if unknown:
+            raise ValueError(f"kp/kd overrides for unknown joints {sorted(unknown)}; "
+                             f"known: {self.joint_names}")
+        self._options = ModelOptions(timestep=self.cfg.physics_dt, coupling=self.cfg.coupling,
+                                     kp=dict(self.cfg.kp), kd=dict(self.cfg.kd))
         self._base_models: dict[tuple[float, float], mujoco.MjModel] = {}
         self._rng = np.random.default_rng([seed, 0])  # domain randomisation
         self._push_rng = np.random.default_rng([seed, 1])  # push stream
@@ -92,6 +108,8 @@ class BatchedEngine:
         self.motor_strength = np.ones((n, nu))
         self.kp_scale = np.ones((n, nu))
         self.damping_scale = np.ones(n)
+        # Damped safe state per robot: actuator stiffness 0, damping kept (SPEC §4 safety).
+        self.damping_mode = np.zeros(n, dtype=bool)
         self.set_designs(designs)
 
         m0 = self.models[0]
@@ -109,6 +127,7 @@ class BatchedEngine:
         self._warmstart = np.zeros((n, m0.nv))
         self._force = np.zeros((n, 3))  # external force on the pelvis, world frame
         self._force_steps = np.zeros(n, dtype=np.int64)
+        self._xfrc_dirty = False  # some robot's xfrc control columns are non-zero
         self.push_active = np.zeros(n, dtype=bool)  # a push happened this control step
         self.last_push = np.zeros((n, 2))
         self.step_count = 0
@@ -142,6 +161,10 @@ class BatchedEngine:
         self._s_foot_pos = [sens(f"{f}_pos") for f in feet]
         self._s_foot_vel = [sens(f"{f}_vel") for f in feet]
         self._s_foot_force = [sens(f"{f}_force").start for f in feet]
+        self._s_foot_pos_idx = np.r_[tuple(self._s_foot_pos)]
+        self._s_foot_vel_idx = np.r_[tuple(self._s_foot_vel)]
+        self._jpos_idx = self._qpos0 + self._qadr
+        self._jvel_idx = self._qvel0 + self._vadr
 
     def _base_model(self, design: tuple[float, float]) -> mujoco.MjModel:
         key = (round(design[0], 6), round(design[1], 6))
@@ -180,8 +203,28 @@ class BatchedEngine:
         m.actuator_gainprm[:, 0] = b.actuator_gainprm[:, 0] * s
         m.actuator_biasprm[:, 1] = b.actuator_biasprm[:, 1] * s
         m.actuator_biasprm[:, 2] = b.actuator_biasprm[:, 2] * s
+        if self.damping_mode[i]:
+            # force = kp*ctrl - kp*q - kd*qd  ->  -kd*qd: no stiffness, damping only.
+            m.actuator_gainprm[:, 0] = 0.0
+            m.actuator_biasprm[:, 1] = 0.0
         m.actuator_forcerange[:] = b.actuator_forcerange * self.motor_strength[i][:, None]
         m.dof_damping[:] = b.dof_damping * self.damping_scale[i]
+
+    def set_damping(self, ids: np.ndarray, enabled: bool) -> None:
+        """Put robots `ids` into (or out of) the damped safe state: the actuators' position
+        gain is zeroed on those robots' models (velocity damping and torque limits stay), so
+        the targets no longer matter; leaving it restores the design's (randomised) gains."""
+        for i in np.atleast_1d(np.asarray(ids)):
+            i = int(i)
+            if self.damping_mode[i] != bool(enabled):
+                self.damping_mode[i] = bool(enabled)
+                self._apply_randomization(i)
+
+    def actuator_gains(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """(kp, kd) per actuator of robot `i` as its model has them now (randomisation and
+        damping mode included): what a feed-forward or velocity target must be scaled by."""
+        m = self.models[i]
+        return m.actuator_gainprm[:, 0].copy(), -m.actuator_biasprm[:, 2].copy()
 
     @staticmethod
     def _floor_id(m: mujoco.MjModel) -> int:
@@ -275,8 +318,11 @@ class BatchedEngine:
         """Advance every robot one control period with joint position targets (N, 9)."""
         self._ctrl[:, :, :self.nu] = np.asarray(targets, dtype=np.float64)[:, None, :]
         forcing = self._force_steps > 0
-        self._ctrl[:, :, self._xfrc] = np.where(forcing[:, None], self._force, 0.0)[:, None, :]
-        self._force_steps[forcing] -= 1
+        any_force = bool(forcing.any())
+        if any_force or self._xfrc_dirty:  # skip the xfrc columns while no push is on
+            self._ctrl[:, :, self._xfrc] = np.where(forcing[:, None], self._force, 0.0)[:, None, :]
+            self._force_steps[forcing] -= 1
+            self._xfrc_dirty = any_force
         self._pool.rollout(
             self.models, self._datas, self._state, self._ctrl,
             control_spec=CONTROL_SPEC, skip_checks=True, nstep=self.decimation,
@@ -291,34 +337,36 @@ class BatchedEngine:
 
     # -- readouts -------------------------------------------------------------------------
     def read(self) -> Readouts:
+        """Readouts of the current state (cached until the state changes). Fancy indexing
+        copies, so the arrays are the caller's to keep."""
         if self._readouts is not None:
             return self._readouts
-        s, sens, m0 = self._state, self._sens, self.models[0]
-        qpos = s[:, self._qpos0:self._qpos0 + m0.nq]
-        qvel = s[:, self._qvel0:self._qvel0 + m0.nv]
+        s, sens, n = self._state, self._sens, self.n
+        qpos = s[:, self._qpos0:self._qpos0 + 7]
         quat = qpos[:, 3:7]
         rot = quat_to_mat(quat)
-        v_world = qvel[:, 0:3]
-        w_body = qvel[:, 3:6]  # free-joint angular velocity is in the body frame
-        qd = s[:, self._qvel0 + self._vadr]
+        v_world = s[:, self._qvel0:self._qvel0 + 3].copy()
+        w_body = s[:, self._qvel0 + 3:self._qvel0 + 6].copy()  # free joint: body-frame angular
+        qd = s[:, self._jvel_idx]
         tau = sens[:, self._s_tau]
+        rt = rot.transpose(0, 2, 1)
         self._readouts = Readouts(
             time=s[:, 0].copy(),
             base_pos=qpos[:, 0:3].copy(),
             base_quat=quat.copy(),
-            base_lin_vel_world=v_world.copy(),
-            base_lin_vel_body=np.einsum("nji,nj->ni", rot, v_world),
-            base_ang_vel_body=w_body.copy(),
-            base_ang_vel_world=np.einsum("nij,nj->ni", rot, w_body),
+            base_lin_vel_world=v_world,
+            base_lin_vel_body=np.matmul(rt, v_world[:, :, None])[:, :, 0],
+            base_ang_vel_body=w_body,
+            base_ang_vel_world=np.matmul(rot, w_body[:, :, None])[:, :, 0],
             projected_gravity=-rot[:, 2, :],
             imu_acc=sens[:, self._s_acc].copy(),
             imu_quat=sens[:, self._s_quat].copy(),
-            joint_pos=s[:, self._qpos0 + self._qadr],
+            joint_pos=s[:, self._jpos_idx],
             joint_vel=qd,
             joint_torque=tau,
             joint_power=tau * qd,
-            foot_pos=np.stack([sens[:, sl] for sl in self._s_foot_pos], axis=1),
-            foot_vel=np.stack([sens[:, sl] for sl in self._s_foot_vel], axis=1),
+            foot_pos=sens[:, self._s_foot_pos_idx].reshape(n, 2, 3),
+            foot_vel=sens[:, self._s_foot_vel_idx].reshape(n, 2, 3),
             foot_force=sens[:, self._s_foot_force],
         )
         return self._readouts

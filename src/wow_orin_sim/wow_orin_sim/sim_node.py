@@ -1,0 +1,582 @@
+"""`ros2 run wow_orin_sim sim_node`: one Wow Orin in MuJoCo on the SPEC §4 topics.
+
+The node runs the batched engine with N = 1 and an engine control period of one publish
+period (1 / `publish_rate`, 5 ms): every engine step is one "physics step group" after which
+`/joint_states`, `/imu/data`, `/odom` and `/clock` are published. The last good command is
+held across groups, so a 50 Hz policy command spans 4 groups. Physics runs in the main
+thread (paced against a monotonic deadline); subscriptions and services run in an executor
+thread and touch the engine only under a lock.
+
+Push: parameters `push_force` (world-frame N, [fx, fy, fz]) and `push_duration` (s), then
+call the std_srvs/Trigger service `~/push` (no custom srv type is available from PyPI).
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco loads: headless rendering
+
+import json  # noqa: E402
+import math  # noqa: E402
+import sys  # noqa: E402
+import threading  # noqa: E402
+import time  # noqa: E402
+from collections import deque  # noqa: E402
+from dataclasses import dataclass, field  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import rclpy  # noqa: E402
+from builtin_interfaces.msg import Time  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult  # noqa: E402
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import Imu, JointState  # noqa: E402
+from std_srvs.srv import SetBool, Trigger  # noqa: E402
+from wow_orin_description.robot import DesignError, check_design  # noqa: E402
+
+from wow_orin_description import load_robot  # noqa: E402
+from wow_orin_sim.config import EngineConfig  # noqa: E402
+from wow_orin_sim.engine import BatchedEngine, Readouts  # noqa: E402
+
+MAX_LAG_S = 0.5  # wall seconds behind the pacing deadline before it is re-anchored
+DIAG_PERIOD_S = 0.5  # ~2 Hz diagnostics
+
+
+class ParameterError(ValueError):
+    """A bad node parameter: reported in one line, exit code 2."""
+
+
+@dataclass
+class Settings:
+    """The validated node parameters."""
+
+    thigh: float
+    shin: float
+    source: str
+    physics_dt: float
+    control_dt: float
+    publish_rate: float
+    real_time_factor: float
+    lockstep: bool
+    kp: list[float]
+    kd: list[float]
+    command_timeout: float
+    record_video: str
+    push_force: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    push_duration: float = 0.1
+
+    @property
+    def group_dt(self) -> float:
+        return 1.0 / self.publish_rate
+
+
+def read_bundle(path: str) -> tuple[float, float]:
+    """Leg lengths from a design bundle's design.json (SPEC §6), errors naming file and field."""
+    f = Path(path) / "design.json"
+    if not Path(path).is_dir():
+        raise ParameterError(f"bundle: {path!r} is not a directory")
+    try:
+        raw = json.loads(f.read_text())
+    except FileNotFoundError:
+        raise ParameterError(f"bundle: {f} is missing") from None
+    except (OSError, ValueError) as e:
+        raise ParameterError(f"bundle: {f} is not valid JSON ({e})") from None
+    if not isinstance(raw, dict):
+        raise ParameterError(f"bundle: {f} must hold a JSON object")
+    for k in ("thigh_m", "shin_m"):
+        if k not in raw:
+            raise ParameterError(f"bundle: {f}: missing field {k!r}")
+    try:
+        return check_design(raw["thigh_m"], raw["shin_m"])
+    except DesignError as e:
+        raise ParameterError(f"bundle: {f}: fields 'thigh_m'/'shin_m': {e}") from None
+
+
+def _multiple(a: float, b: float) -> bool:
+    k = a / b
+    return round(k) >= 1 and abs(k - round(k)) < 1e-6
+
+
+class SimNode(Node):
+    """MuJoCo simulation of one Wow Orin behind the same topics as the hardware node."""
+
+    def __init__(self) -> None:
+        super().__init__("sim_node")
+        self.robot = load_robot()
+        self.names = self.robot.joint_names
+        self.s = self._read_parameters()
+        s = self.s
+        gains_kp = dict(zip(self.names, s.kp, strict=True))
+        gains_kd = dict(zip(self.names, s.kd, strict=True))
+        cfg = EngineConfig(physics_dt=s.physics_dt, control_dt=s.group_dt, n_threads=1,
+                           kp=gains_kp, kd=gains_kd)
+        self.engine = BatchedEngine(np.array([[s.thigh, s.shin]]), cfg, seed=0)
+        self.kp_model, self.kd_model = self.engine.actuator_gains(0)
+        self.default_pose = self.engine.default_pose[0].copy()
+        self.lower = np.array([j.lower for j in self.robot.joints])
+        self.upper = np.array([j.upper for j in self.robot.joints])
+        self.index = {n: i for i, n in enumerate(self.names)}
+
+        self.lock = threading.RLock()
+        self.target = self.default_pose.copy()  # effective actuator target, table order
+        self.commanded = False  # a good command arrived since start / reset
+        self.last_cmd_sim_t = 0.0
+        self.damping_reason = ""
+        self.rejected = 0
+        self.accepted = 0
+        self.paused = False
+        self.lockstep_queue: deque[np.ndarray] = deque()
+        self.lockstep_event = threading.Event()
+        self.reanchor = True
+        self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
+
+        sensor = qos_profile_sensor_data
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.pub_js = self.create_publisher(JointState, "/joint_states", sensor)
+        self.pub_imu = self.create_publisher(Imu, "/imu/data", sensor)
+        self.pub_odom = self.create_publisher(Odometry, "/odom", reliable)
+        self.pub_clock = self.create_publisher(Clock, "/clock", reliable)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", reliable)
+        self.create_subscription(JointState, "/joint_commands", self._on_command, reliable)
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.create_service(SetBool, "~/pause", self._on_pause)
+        self.create_service(Trigger, "~/push", self._on_push)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self.msg_js = JointState()
+        self.msg_js.name = list(self.names)
+        self.msg_imu = Imu()
+        self.msg_imu.header.frame_id = self.robot.sensors.imu_site
+        self.msg_odom = Odometry()
+        self.msg_odom.header.frame_id = "odom"
+        self.msg_odom.child_frame_id = "base_link"
+        self.msg_clock = Clock()
+
+        self.video = VideoRecorder(self.engine, s.record_video, s.group_dt) if s.record_video else None
+        # Diagnostics window (wall and sim time) for the achieved real-time factor.
+        self.groups = 0
+        self.step_wall = 0.0
+        self.diag_wall0 = time.monotonic()
+        self.diag_sim0 = 0.0
+        self.diag_steps0 = 0
+        self.diag_stepwall0 = 0.0
+        self.achieved_rtf = 0.0
+        self.get_logger().info(
+            f"Wow Orin sim: {s.source} thigh {s.thigh:.2f} m shin {s.shin:.2f} m, physics "
+            f"{s.physics_dt * 1e3:g} ms, publish {s.publish_rate:g} Hz, control {s.control_dt * 1e3:g} ms, "
+            f"{'lockstep' if s.lockstep else f'real-time factor {s.real_time_factor:g}'}")
+
+    # -- parameters -----------------------------------------------------------------------
+    def _param(self, name: str, default, kind: type | tuple[type, ...], desc: str):
+        """Declare with dynamic typing and check the type here, so a wrong type is one
+        clear line naming the parameter rather than an rclpy traceback."""
+        self.declare_parameter(name, default, ParameterDescriptor(description=desc, dynamic_typing=True))
+        v = self.get_parameter(name).value
+        if kind is float and isinstance(v, int) and not isinstance(v, bool):
+            v = float(v)
+        if kind is list:
+            if not isinstance(v, list | tuple | np.ndarray) or not all(
+                    isinstance(x, int | float) and not isinstance(x, bool) for x in v):
+                raise ParameterError(f"parameter {name!r} must be a list of numbers, got {v!r}")
+            return [float(x) for x in v]
+        if not isinstance(v, kind) or (kind is float and isinstance(v, bool)):
+            raise ParameterError(f"parameter {name!r} must be {getattr(kind, '__name__', kind)}, got {v!r}")
+        if kind is float and not math.isfinite(v):
+            raise ParameterError(f"parameter {name!r} must be finite, got {v!r}")
+        return v
+
+    def _read_parameters(self) -> Settings:
+        r = self.robot
+        thigh = self._param("thigh", r.nominal_thigh, float, "thigh length, m (when bundle is empty)")
+        shin = self._param("shin", r.nominal_shin, float, "shin length, m (when bundle is empty)")
+        bundle = self._param("bundle", "", str, "design bundle directory (design.json thigh_m/shin_m)")
+        physics_dt = self._param("physics_dt", 0.005, float, "physics time step, s")
+        control_dt = self._param("control_dt", 0.02, float, "control period, s (lockstep advance)")
+        publish_rate = self._param("publish_rate", 200.0, float, "state publish rate, Hz (sim time)")
+        rtf = self._param("real_time_factor", 1.0, float, "1 real time, 0 as fast as possible")
+        lockstep = self._param("lockstep", False, bool, "advance one control period per command")
+        kp = self._param("kp", [j.kp for j in r.joints], list, "PD stiffness per joint, N·m/rad")
+        kd = self._param("kd", [j.kd for j in r.joints], list, "PD damping per joint, N·m·s/rad")
+        timeout = self._param("command_timeout", 0.5, float, "command silence before damping, s")
+        video = self._param("record_video", "", str, "MP4 output path (empty: no video)")
+        push_force = self._param("push_force", [50.0, 0.0, 0.0], list, "~/push force, world N")
+        push_duration = self._param("push_duration", 0.1, float, "~/push duration, s")
+
+        if bundle:
+            thigh, shin = read_bundle(bundle)
+            source = f"bundle {bundle}:"
+        else:
+            try:
+                thigh, shin = check_design(thigh, shin, r.design_space)
+            except DesignError as e:
+                raise ParameterError(f"parameters 'thigh'/'shin': {e}") from None
+            source = "design"
+        if physics_dt <= 0 or control_dt <= 0 or publish_rate <= 0:
+            raise ParameterError("parameters 'physics_dt', 'control_dt', 'publish_rate' must be > 0")
+        if not _multiple(1.0 / publish_rate, physics_dt):
+            raise ParameterError(f"parameter 'publish_rate': its period {1 / publish_rate:g} s must be "
+                                 f"a whole multiple of physics_dt {physics_dt:g} s")
+        if not _multiple(control_dt, 1.0 / publish_rate):
+            raise ParameterError(f"parameter 'control_dt' ({control_dt:g} s) must be a whole multiple "
+                                 f"of the publish period {1 / publish_rate:g} s")
+        if rtf < 0:
+            raise ParameterError(f"parameter 'real_time_factor' must be >= 0, got {rtf}")
+        for name, g in (("kp", kp), ("kd", kd)):
+            if len(g) != r.num_joints:
+                raise ParameterError(f"parameter {name!r} needs {r.num_joints} values in joint order "
+                                     f"{r.joint_names}, got {len(g)}")
+            if not all(math.isfinite(x) and x >= 0 for x in g):
+                raise ParameterError(f"parameter {name!r} values must be finite and >= 0, got {g}")
+        if timeout <= 0:
+            raise ParameterError(f"parameter 'command_timeout' must be > 0, got {timeout}")
+        if video and (not video.endswith(".mp4") or not Path(video).resolve().parent.is_dir()):
+            raise ParameterError(f"parameter 'record_video': {video!r} must be an .mp4 path in an "
+                                 "existing directory")
+        self._check_push(push_force, push_duration)
+        return Settings(thigh, shin, source, physics_dt, control_dt, publish_rate, rtf, lockstep, kp,
+                        kd, timeout, video, push_force, push_duration)
+
+    @staticmethod
+    def _check_push(force: list[float], duration: float) -> None:
+        if len(force) != 3 or not all(math.isfinite(x) for x in force):
+            raise ParameterError(f"parameter 'push_force' must be 3 finite numbers, got {force}")
+        if not (math.isfinite(duration) and duration > 0):
+            raise ParameterError(f"parameter 'push_duration' must be > 0, got {duration}")
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        """Only the push parameters may change at run time; the rest shape the model."""
+        force, duration = list(self.s.push_force), self.s.push_duration
+        for p in params:
+            if p.name == "push_force":
+                force = [float(x) for x in p.value] if p.value is not None else []
+            elif p.name == "push_duration":
+                duration = float(p.value) if isinstance(p.value, int | float) else float("nan")
+            elif p.name != "use_sim_time":
+                return SetParametersResult(successful=False, reason=f"{p.name} is read-only at run time")
+        try:
+            self._check_push(force, duration)
+        except ParameterError as e:
+            return SetParametersResult(successful=False, reason=str(e))
+        self.s.push_force, self.s.push_duration = force, duration
+        return SetParametersResult(successful=True)
+
+    # -- commands and services --------------------------------------------------------------
+    def _parse_command(self, msg: JointState) -> np.ndarray | str:
+        """Effective actuator targets (table order) or the reason for rejecting the command.
+
+        Velocity target and feed-forward fold into the position actuator's target:
+        kp(q* - q) + kd(v* - qd) + ff = kp(q* + (kd v* + ff)/kp - q) - kd qd, so torque
+        limits still apply to the total (MuJoCo clamps the target to the joint range)."""
+        names = list(msg.name)
+        n = len(names)
+        if n == 0:
+            return "empty name list"
+        unknown = [x for x in names if x not in self.index]
+        if unknown:
+            return f"unknown joint names {unknown}"
+        if len(set(names)) != n:
+            return "duplicate joint names"
+        if len(msg.position) != n:
+            return f"{n} names but {len(msg.position)} positions"
+        for fld in ("velocity", "effort"):
+            if len(getattr(msg, fld)) not in (0, n):
+                return f"{n} names but {len(getattr(msg, fld))} {fld} values"
+        pos = np.asarray(msg.position, dtype=np.float64)
+        vel = np.asarray(msg.velocity, dtype=np.float64) if len(msg.velocity) else np.zeros(n)
+        eff = np.asarray(msg.effort, dtype=np.float64) if len(msg.effort) else np.zeros(n)
+        if not (np.isfinite(pos).all() and np.isfinite(vel).all() and np.isfinite(eff).all()):
+            return "NaN/inf in the command"
+        idx = np.array([self.index[x] for x in names])
+        with self.lock:
+            target = self.target.copy()
+        kp = self.kp_model[idx]
+        shift = np.where(kp > 0, (self.kd_model[idx] * vel + eff) / np.where(kp > 0, kp, 1.0), 0.0)
+        target[idx] = pos + shift
+        return target
+
+    def _on_command(self, msg: JointState) -> None:
+        target = self._parse_command(msg)
+        if isinstance(target, str):
+            with self.lock:
+                self.rejected += 1
+                count = self.rejected
+            self.get_logger().warn(f"rejected /joint_commands #{count}: {target}; holding the last good "
+                                   "command", throttle_duration_sec=1.0)
+            return
+        with self.lock:
+            self.accepted += 1
+            if self.s.lockstep:
+                self.lockstep_queue.append(target)
+                self.lockstep_event.set()
+            else:
+                self._accept(target)
+
+    def _accept(self, target: np.ndarray) -> None:
+        """A good command takes effect (called under the lock)."""
+        self.target = target
+        self.commanded = True
+        self.last_cmd_sim_t = float(self.engine.read().time[0])
+        if self.damping_reason:
+            self.get_logger().info("command received: leaving damping")
+            self.damping_reason = ""
+            self.engine.set_damping([0], False)
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        with self.lock:
+            self.engine.reset([0])
+            self.engine.set_damping([0], False)
+            self.target = self.default_pose.copy()
+            self.commanded = False
+            self.damping_reason = ""
+            self.lockstep_queue.clear()
+            t = float(self.engine.read().time[0])
+        response.success = True
+        response.message = f"reset to the default standing pose at sim time {t:.3f} s"
+        self.get_logger().info(response.message)
+        return response
+
+    def _on_pause(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        with self.lock:
+            self.paused = bool(request.data)
+            self.reanchor = True
+        response.success = True
+        response.message = "paused" if request.data else "running"
+        return response
+
+    def _on_push(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        with self.lock:
+            self.engine.apply_force([0], np.array(self.s.push_force), self.s.push_duration)
+        response.success = True
+        response.message = f"push {self.s.push_force} N for {self.s.push_duration} s"
+        self.get_logger().info(response.message)
+        return response
+
+    # -- simulation loop --------------------------------------------------------------------
+    def _group(self) -> Readouts:
+        """One physics step group (publish period) with the held target and the watchdog."""
+        with self.lock:
+            t = float(self.engine.read().time[0])
+            if (self.commanded and not self.damping_reason
+                    and t - self.last_cmd_sim_t > self.s.command_timeout + 1e-9):
+                self.damping_reason = (f"no /joint_commands for {t - self.last_cmd_sim_t:.3f} s "
+                                       f"(command_timeout {self.s.command_timeout:g} s)")
+                self.get_logger().warn(f"damping: {self.damping_reason}")
+                self.engine.set_damping([0], True)
+            w0 = time.perf_counter()
+            r = self.engine.step(self.target[None])
+            self.step_wall += time.perf_counter() - w0
+            if not (np.isfinite(r.base_pos).all() and np.isfinite(r.joint_pos).all()):
+                self.damping_reason = "non-finite physics state: robot reset"
+                self.get_logger().error(self.damping_reason)
+                self.engine.reset([0])
+                self.engine.set_damping([0], True)
+                r = self.engine.read()
+            self.groups += 1
+        self._publish(r)
+        if self.video is not None:
+            self.video.maybe_frame(float(r.time[0]))
+        return r
+
+    def _stamp(self, sim_t: float) -> Time:
+        if self.use_sim_time:
+            ns = round(sim_t * 1e9)
+            return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+        return self.get_clock().now().to_msg()
+
+    def _publish(self, r: Readouts) -> None:
+        sim_t = float(r.time[0])
+        ns = round(sim_t * 1e9)
+        self.msg_clock.clock = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+        self.pub_clock.publish(self.msg_clock)
+        stamp = self._stamp(sim_t)
+        js = self.msg_js
+        js.header.stamp = stamp
+        js.position = r.joint_pos[0].tolist()
+        js.velocity = r.joint_vel[0].tolist()
+        js.effort = r.joint_torque[0].tolist()
+        self.pub_js.publish(js)
+        imu = self.msg_imu
+        imu.header.stamp = stamp
+        w, x, y, z = r.imu_quat[0].tolist()
+        o = imu.orientation
+        o.w, o.x, o.y, o.z = w, x, y, z
+        av, la = imu.angular_velocity, imu.linear_acceleration
+        av.x, av.y, av.z = r.base_ang_vel_body[0].tolist()
+        la.x, la.y, la.z = r.imu_acc[0].tolist()
+        self.pub_imu.publish(imu)
+        od = self.msg_odom
+        od.header.stamp = stamp
+        p, q = od.pose.pose.position, od.pose.pose.orientation
+        p.x, p.y, p.z = r.base_pos[0].tolist()
+        q.w, q.x, q.y, q.z = r.base_quat[0].tolist()
+        lv, an = od.twist.twist.linear, od.twist.twist.angular
+        lv.x, lv.y, lv.z = r.base_lin_vel_body[0].tolist()
+        an.x, an.y, an.z = r.base_ang_vel_body[0].tolist()
+        self.pub_odom.publish(od)
+
+    def mode(self) -> str:
+        if self.paused:
+            return "paused"
+        if self.damping_reason:
+            return "damping"
+        if not self.commanded:
+            return "holding default pose"
+        return "lockstep" if self.s.lockstep else "commanded"
+
+    def _diagnostics(self, now: float) -> None:
+        if now - self.diag_wall0 < DIAG_PERIOD_S:
+            return
+        with self.lock:
+            sim_t = float(self.engine.read().time[0])
+            groups, step_wall, rejected, mode = self.groups, self.step_wall, self.rejected, self.mode()
+            reason = self.damping_reason
+        dw = now - self.diag_wall0
+        self.achieved_rtf = (sim_t - self.diag_sim0) / dw
+        dg = groups - self.diag_steps0
+        step_ms = 1e3 * (step_wall - self.diag_stepwall0) / dg if dg else 0.0
+        self.diag_wall0, self.diag_sim0, self.diag_steps0, self.diag_stepwall0 = now, sim_t, groups, step_wall
+        st = DiagnosticStatus(name="wow_orin_sim: physics", hardware_id="mujoco")
+        st.level = DiagnosticStatus.WARN if reason else DiagnosticStatus.OK
+        st.message = f"{mode}: {reason}" if reason else mode
+        values = {
+            "mode": mode,
+            "damping_reason": reason,
+            "real_time_factor": f"{self.achieved_rtf:.4f}",
+            "target_real_time_factor": "lockstep" if self.s.lockstep else f"{self.s.real_time_factor:g}",
+            "step_time_ms": f"{step_ms:.4f}",
+            "rejected_commands": str(rejected),
+            "accepted_commands": str(self.accepted),
+            "sim_time_s": f"{sim_t:.3f}",
+        }
+        st.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        arr = DiagnosticArray(status=[st])
+        arr.header.stamp = self._stamp(sim_t)
+        self.pub_diag.publish(arr)
+
+    def run(self) -> None:
+        """Step and publish until shutdown (a publish racing Ctrl-C is not an error)."""
+        try:
+            self._run()
+        except Exception:
+            if rclpy.ok():
+                raise
+
+    def _run(self) -> None:
+        """Free-running (paced against a monotonic deadline, or flat out) or lockstep."""
+        groups_per_control = round(self.s.control_dt / self.s.group_dt)
+        period = self.s.group_dt / self.s.real_time_factor if self.s.real_time_factor > 0 else 0.0
+        deadline = time.monotonic()
+        while rclpy.ok():
+            now = time.monotonic()
+            self._diagnostics(now)
+            if self.paused:
+                time.sleep(0.01)
+                continue
+            if self.s.lockstep:
+                if not self.lockstep_event.wait(0.05):
+                    continue
+                with self.lock:
+                    if not self.lockstep_queue:
+                        self.lockstep_event.clear()
+                        continue
+                    self._accept(self.lockstep_queue.popleft())
+                    if not self.lockstep_queue:
+                        self.lockstep_event.clear()
+                for _ in range(groups_per_control):
+                    self._group()
+                continue
+            self._group()
+            if period > 0:
+                if self.reanchor or now - deadline > MAX_LAG_S:
+                    deadline, self.reanchor = now, False  # start, unpause or hopelessly behind
+                deadline += period  # no drift: the deadline advances by exactly one period
+                delay = deadline - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+
+    def close(self) -> None:
+        if self.video is not None:
+            self.video.close()
+        self.engine.close()
+
+
+class VideoRecorder:
+    """Headless MP4 of the simulation (mujoco.Renderer, MUJOCO_GL=egl; ffmpeg from
+    imageio-ffmpeg's bundled binary), 30 frames per second of sim time, camera tracking the pelvis."""
+
+    FPS = 30
+    WIDTH, HEIGHT = 640, 480
+
+    def __init__(self, engine: BatchedEngine, path: str, group_dt: float) -> None:
+        import imageio_ffmpeg
+        import mujoco
+
+        self.engine, self.path = engine, path
+        self.mujoco = mujoco
+        self.model = engine.models[0]
+        self.data = mujoco.MjData(self.model)
+        self.renderer = mujoco.Renderer(self.model, self.HEIGHT, self.WIDTH)
+        self.camera = mujoco.MjvCamera()
+        self.camera.distance, self.camera.azimuth, self.camera.elevation = 2.5, 135.0, -15.0
+        self.writer = imageio_ffmpeg.write_frames(path, (self.WIDTH, self.HEIGHT), fps=self.FPS,
+                                                  quality=7, macro_block_size=16)
+        self.writer.send(None)
+        self.next_t = 0.0
+        self.frames = 0
+
+    def maybe_frame(self, sim_t: float) -> None:
+        if sim_t + 1e-9 < self.next_t:
+            return
+        self.next_t = sim_t + 1.0 / self.FPS
+        mj = self.mujoco
+        mj.mj_setState(self.model, self.data, self.engine._state[0], mj.mjtState.mjSTATE_FULLPHYSICS)
+        mj.mj_kinematics(self.model, self.data)
+        self.camera.lookat[:] = self.data.qpos[:3]
+        self.renderer.update_scene(self.data, camera=self.camera)
+        self.writer.send(np.ascontiguousarray(self.renderer.render()))
+        self.frames += 1
+
+    def close(self) -> None:
+        self.writer.close()
+        self.renderer.close()
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args)
+    node: SimNode | None = None
+    executor: SingleThreadedExecutor | None = None
+    spin: threading.Thread | None = None
+    code = 0
+    try:
+        node = SimNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        spin = threading.Thread(target=executor.spin, daemon=True)
+        spin.start()
+        node.run()
+    except ParameterError as e:
+        print(f"sim_node: error: {e}", file=sys.stderr)
+        code = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if rclpy.ok():
+            rclpy.shutdown()
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)
+        if spin is not None:
+            spin.join(timeout=2.0)
+        if node is not None:
+            node.close()
+            node.destroy_node()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
