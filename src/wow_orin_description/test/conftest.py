@@ -1,0 +1,23 @@
+"""Reuse the workspace fixtures (tests/conftest.py) for this package's tests."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+_ROOT_CONFTEST = Path(__file__).resolve().parents[3] / "tests" / "conftest.py"
+_spec = importlib.util.spec_from_file_location("_wow_orin_root_conftest", _ROOT_CONFTEST)
+_root = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_root)
+
+installed_exe = _root.installed_exe
+ros_env = _root.ros_env
+
+
+
+@pytest.fixture
+def model_cli() -> str:
+    """The installed `wow-orin-model` executable."""
+    return installed_exe("wow_orin_description", "wow-orin-model")

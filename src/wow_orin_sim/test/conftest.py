@@ -1,0 +1,31 @@
+"""Reuse the workspace fixtures (tests/conftest.py) for this package's tests."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import zlib
+from pathlib import Path
+
+import pytest
+
+_ROOT_CONFTEST = Path(__file__).resolve().parents[3] / "tests" / "conftest.py"
+_spec = importlib.util.spec_from_file_location("_wow_orin_root_conftest", _ROOT_CONFTEST)
+_root = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_root)
+
+installed_exe = _root.installed_exe
+ros_env = _root.ros_env
+
+
+@pytest.fixture(scope="module")
+def ros_env_module(request) -> dict[str, str]:
+    """`ros_env` for a whole test module (one node process shared by its tests): own
+    ROS_DOMAIN_ID, discovery on localhost, applied to this process too."""
+    domain = 101 + zlib.crc32(request.node.nodeid.encode()) % 100
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("ROS_DOMAIN_ID", str(domain))
+        mp.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE",
+                  os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"))
+        mp.setenv("PYTHONUNBUFFERED", "1")
+        yield dict(os.environ)
