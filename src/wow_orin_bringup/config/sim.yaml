@@ -2,8 +2,8 @@
 # thigh/shin are used only with an empty bundle.
 sim_node:
   ros__parameters:
-    thigh: 0.30             # m
-    shin: 0.30              # m
+    thigh: 0.31             # m (nominal design)
+    shin: 0.36              # m (nominal design)
     bundle: ""              # design bundle directory (design.json thigh_m/shin_m)
     physics_dt: 0.005       # s
     control_dt: 0.02        # s, 50 Hz policy period

@@ -25,11 +25,11 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
-from rclpy.utilities import remove_ros_args
 
 from .bag_writer import COMPRESSIONS, BagWriter
 from .msgdefs import MsgDefError, import_message_class, message_definition
 from .qos import qos_to_dict, subscription_qos
+from .rosargs import split_ros_args
 
 _MAX_BATCH = 4096  # per subscription per wake-up, so one flooding topic cannot starve others
 
@@ -304,7 +304,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv if argv is None else argv
-    args = parse_args(remove_ros_args(argv)[1:])
+    ours, ros_argv = split_ros_args(argv)
+    args = parse_args(ours)
     out = Path(args.output or time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S"))
     try:
         bag = BagWriter(out, compression=args.compression, chunk_bytes=args.chunk_size,
@@ -312,7 +313,7 @@ def main(argv: list[str] | None = None) -> int:
     except (OSError, ImportError) as exc:
         print(f"record: error: cannot create bag {out}: {exc}", file=sys.stderr)
         return 1
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(args=ros_argv, signal_handler_options=SignalHandlerOptions.NO)
     node = Node("wow_orin_recorder")
     exclude = re.compile(args.exclude) if args.exclude else None
     rec = Recorder(node, bag, args.topics, args.all, exclude, args.qos_depth)

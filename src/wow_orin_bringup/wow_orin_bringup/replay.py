@@ -20,11 +20,11 @@ from mcap.exceptions import McapError
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
-from rclpy.utilities import remove_ros_args
 
 from .bag_reader import Bag, BagError, BagMessage
 from .msgdefs import MsgDefError, import_message_class
 from .qos import publisher_qos
+from .rosargs import split_ros_args
 
 _stop = False
 
@@ -163,7 +163,8 @@ class Player:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv if argv is None else argv
-    args = parse_args(remove_ros_args(argv)[1:])
+    ours, ros_argv = split_ros_args(argv)
+    args = parse_args(ours)
     try:
         parse_remaps(args.remap)
         bag = Bag(args.bag, recover=args.recover)
@@ -172,7 +173,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     signal.signal(signal.SIGINT, _request_stop)
     signal.signal(signal.SIGTERM, _request_stop)
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(args=ros_argv, signal_handler_options=SignalHandlerOptions.NO)
     node = Node("wow_orin_player")
     t_start = time.monotonic()
     try:

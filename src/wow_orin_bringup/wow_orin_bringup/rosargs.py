@@ -1,0 +1,25 @@
+"""Split a command line into our own arguments and the `--ros-args ... [--]` section.
+
+Why not rclpy's remove_ros_args: it also strips bare `FROM:=TO` words (the deprecated remap
+syntax), which are exactly what `replay --remap FROM:=TO` takes.
+"""
+
+from __future__ import annotations
+
+
+def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
+    """(our args without argv[0], argv for rclpy.init: argv[0] + the --ros-args sections)."""
+    ours: list[str] = []
+    ros: list[str] = argv[:1]
+    in_ros = False
+    for arg in argv[1:]:
+        if arg == "--ros-args":
+            in_ros = True
+            ros.append(arg)
+        elif in_ros and arg == "--":
+            in_ros = False
+        elif in_ros:
+            ros.append(arg)
+        else:
+            ours.append(arg)
+    return ours, ros

@@ -1,0 +1,99 @@
+"""Helpers for the bag tests: processes with logs in files, message comparison."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import signal
+import subprocess
+import sys
+import time
+import zlib
+from array import array
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+TESTS = Path(__file__).resolve().parent
+BIN = ROOT / "install" / "wow_orin_bringup" / "lib" / "wow_orin_bringup"
+
+
+def isolated_env(key: str) -> dict[str, str]:
+    """ros_env for module-scoped fixtures: own domain id, localhost discovery."""
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(101 + zlib.crc32(key.encode()) % 100)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+class Proc:
+    """A child process whose stdout/stderr go to files we can poll."""
+
+    def __init__(self, cmd: list[str], env: dict[str, str], logdir: Path, name: str) -> None:
+        self.out = logdir / f"{name}.out"
+        self.err = logdir / f"{name}.err"
+        self.p = subprocess.Popen(cmd, env=env, stdout=self.out.open("w"),
+                                  stderr=self.err.open("w"), text=True)
+
+    def text(self) -> str:
+        return self.out.read_text() + self.err.read_text()
+
+    def wait_text(self, needle: str, timeout: float = 20.0, count: int = 1) -> None:
+        deadline = time.monotonic() + timeout
+        while self.text().count(needle) < count:
+            if self.p.poll() is not None or time.monotonic() > deadline:
+                raise AssertionError(f"{needle!r} not seen (rc={self.p.poll()}):\n{self.text()}")
+            time.sleep(0.02)
+
+    def wait(self, timeout: float = 30.0) -> int:
+        try:
+            return self.p.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.p.kill()
+            raise AssertionError(f"process did not exit:\n{self.text()}") from None
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 20.0) -> int:
+        if self.p.poll() is None:
+            self.p.send_signal(sig)
+        return self.wait(timeout)
+
+    def kill(self) -> None:
+        if self.p.poll() is None:
+            self.p.kill()
+            self.p.wait()
+
+
+def record(args: list[str], env: dict[str, str], logdir: Path, name: str = "record") -> Proc:
+    return Proc([str(BIN / "record"), "--status-interval", "0.5", *args], env, logdir, name)
+
+
+def publisher(args: list[str], env: dict[str, str], logdir: Path, name: str = "pub") -> Proc:
+    return Proc([sys.executable, str(TESTS / "bag_test_publisher.py"), *args], env, logdir, name)
+
+
+def cli(exe: str, *args: str, env: dict[str, str] | None = None,
+        timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([str(BIN / exe), *args], env=env, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def plain(obj: Any) -> Any:
+    """Any decoded message (rclpy, rosbags, mcap-ros2) as nested dicts/lists of Python values."""
+    if hasattr(obj, "get_fields_and_field_types"):
+        return {f: plain(getattr(obj, f)) for f in obj.get_fields_and_field_types()}
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)
+                if f.name != "__msgtype__"}
+    slots = getattr(type(obj), "__slots__", None)
+    if slots and not isinstance(obj, type | np.ndarray):  # mcap-ros2 dynamic classes
+        return {k: plain(getattr(obj, k)) for k in slots if not k.startswith("_")}
+    if hasattr(obj, "__dict__") and not isinstance(obj, type):
+        return {k: plain(v) for k, v in vars(obj).items() if not k.startswith("_")}
+    if isinstance(obj, list | tuple | array | np.ndarray):
+        return [plain(x) for x in obj]
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return obj
