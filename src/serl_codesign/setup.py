@@ -14,6 +14,7 @@ setup(
     zip_safe=True,
     entry_points={
         "console_scripts": [
+            "serl = serl_codesign.cli:main",
         ],
     },
 )

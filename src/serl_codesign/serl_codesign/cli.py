@@ -1,0 +1,63 @@
+"""`serl`: the SERL co-design command line (evolve, sweep, evaluate, distill, bundle)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch starts its threads
+
+
+def _evolve(a: argparse.Namespace) -> int:
+    from serl_codesign.evolve import evolve
+    from serl_codesign.presets import get_preset
+
+    best = evolve(a.task, get_preset(a.preset), a.seed, Path(a.out), resume=a.resume)
+    print(json.dumps(best))
+    return 0
+
+
+def _sweep(a: argparse.Namespace) -> int:
+    from serl_codesign.sweep import sweep
+
+    print(json.dumps(sweep(Path(a.run), retrain=a.retrain)["grid_optimum"]))
+    return 0
+
+
+def _evaluate(a: argparse.Namespace) -> int:
+    from serl_codesign.evaluate import evaluate
+
+    print(json.dumps(evaluate(Path(a.run))))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="serl", description=__doc__)
+    sub = p.add_subparsers(dest="cmd", required=True)
+    e = sub.add_parser("evolve", help="structure evolution with a morphology-conditioned teacher")
+    e.add_argument("--task", choices=("locomotion", "max_velocity"), default="locomotion")
+    e.add_argument("--preset", choices=("paper", "cpu", "smoke"), default="cpu")
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--out", required=True)
+    e.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.pt")
+    e.set_defaults(func=_evolve)
+    s = sub.add_parser("sweep", help="teacher reward over the whole design grid")
+    s.add_argument("--run", required=True)
+    s.add_argument("--retrain", action="store_true", help="fresh policy per design, coarse grid")
+    s.set_defaults(func=_sweep)
+    v = sub.add_parser("evaluate", help="tracking error, falls and COT of the teacher at the best design")
+    v.add_argument("--run", required=True)
+    v.set_defaults(func=_evaluate)
+    a = p.parse_args(argv)
+    try:
+        return a.func(a)
+    except (FileNotFoundError, ValueError) as err:
+        print(f"serl {a.cmd}: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,241 @@
+"""The SERL training environment over the batched engine, in rsl_rl's VecEnv contract.
+
+Each environment carries one individual of the population (`envs_per_individual`
+replicas each). Observation groups: `policy` (o_t, deployable), `privileged` (base linear
+velocity v_t, then e_t = friction, added mass, motor strength, push state, and the design
+L = (l_t, l_s)), `critic` (extra state for the value function only). Auto-reset on falls
+and time-outs; per-episode reward terms in `extras["episode"]`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+from wow_orin_sim.config import EngineConfig, PushConfig, RandomizationConfig
+from wow_orin_sim.engine import BatchedEngine
+
+from serl_codesign.tasks.base import RewardInputs, TaskConfig, compute_rewards
+from wow_orin_policy import observation as obs_lib
+
+PRIVILEGED_VEL_DIM = 3  # the first privileged values are v_t; the rest is e_t and L
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    num_envs: int
+    envs_per_individual: int = 1
+    physics_dt: float = 0.005
+    control_dt: float = 0.02
+    n_threads: int = 0
+    randomization: RandomizationConfig = RandomizationConfig(enabled=True)
+    observation: obs_lib.ObservationConfig = obs_lib.ObservationConfig()
+    observation_noise: bool = True
+
+    def __post_init__(self) -> None:
+        if self.num_envs % self.envs_per_individual:
+            raise ValueError("num_envs must be a multiple of envs_per_individual")
+
+
+def design_features(designs: np.ndarray) -> np.ndarray:
+    """Design (l_t, l_s) scaled to about [-1, 1] over the design space."""
+    return (designs - 0.30) / 0.10
+
+
+class SerlEnv:
+    """Batched Wow Orin locomotion for PPO (teacher) and distillation (student)."""
+
+    def __init__(self, cfg: EnvConfig, task: TaskConfig, designs: np.ndarray, seed: int = 0):
+        self.cfg = cfg
+        self.task = task
+        self.num_envs = cfg.num_envs
+        self.device = "cpu"
+        n = self.num_envs
+        push = PushConfig(interval_s=task.push_interval_s, max_velocity_mps=task.push_max_velocity_mps,
+                          shared=True)
+        self.engine = BatchedEngine(
+            self._expand(designs),
+            EngineConfig(physics_dt=cfg.physics_dt, control_dt=cfg.control_dt, n_threads=cfg.n_threads,
+                         randomization=cfg.randomization, push=push),
+            seed=seed,
+        )
+        self.num_actions = self.engine.nu
+        self.dt = cfg.control_dt
+        self.max_episode_length = int(round(task.episode_length_s / self.dt))
+        spec = self.engine.spec
+        self._lower = np.array([j.lower for j in spec.joints])
+        self._upper = np.array([j.upper for j in spec.joints])
+        self._hip_idx = np.array([i for i, j in enumerate(spec.joints) if j.kind in ("hip_roll", "hip_yaw")])
+        self.seed(seed)
+        self.episode_length_buf = torch.zeros(n, dtype=torch.long)
+        self.last_action = np.zeros((n, self.num_actions))
+        self.command = np.zeros((n, 3))
+        self.push_timer = np.zeros(n)
+        self.reward_sum = np.zeros(n)  # accumulated reward since `begin_fitness` (GA fitness)
+        self._episode_sums: dict[str, np.ndarray] = {k: np.zeros(n) for k in task.weights}
+        self._target_height = np.zeros(n)
+        self.global_step = 0
+        self.fixed_command: np.ndarray | None = None
+        self.reset_all()
+
+    # -- population ------------------------------------------------------------------------
+    def _expand(self, designs: np.ndarray) -> np.ndarray:
+        designs = np.asarray(designs, dtype=np.float64).reshape(-1, 2)
+        return np.repeat(designs, self.cfg.envs_per_individual, axis=0)
+
+    @property
+    def designs(self) -> np.ndarray:
+        return self.engine.designs
+
+    def set_population(self, designs: np.ndarray) -> None:
+        """Give each individual's environments its design (geometry, mass, inertia) and reset."""
+        self.engine.set_designs(self._expand(designs))
+        self.reset_all()
+
+    def seed(self, seed: int) -> None:
+        """Re-seed every random stream (commands, noise, DR, pushes): the GA restarts each
+        evolution iteration from a seed so a resumed run equals an uninterrupted one."""
+        self._cmd_rng = np.random.default_rng([seed, 10])
+        self._noise_rng = np.random.default_rng([seed, 11])
+        self.engine._rng = np.random.default_rng([seed, 0])
+        self.engine._push_rng = np.random.default_rng([seed, 1])
+        self.engine.step_count = 0
+
+    def reset_all(self) -> None:
+        ids = np.arange(self.num_envs)
+        self.engine.randomize(ids)
+        self._reset(ids)
+        self.global_step = 0
+        self._resample_commands()
+        self.reward_sum[:] = 0.0
+        for v in self._episode_sums.values():
+            v[:] = 0.0
+
+    def begin_fitness(self) -> None:
+        self.reward_sum[:] = 0.0
+
+    def individual_rewards(self) -> np.ndarray:
+        """Accumulated reward per individual (mean over its replicas)."""
+        return self.reward_sum.reshape(-1, self.cfg.envs_per_individual).mean(axis=1)
+
+    # -- commands --------------------------------------------------------------------------
+    def _resample_commands(self) -> None:
+        """One draw per replica index, shared by every individual (fair rules)."""
+        c = self.task.commands
+        r = self.cfg.envs_per_individual
+        u = self._cmd_rng.uniform
+        cmd = np.stack([u(*c.vx, r), u(*c.vy, r), u(*c.yaw_rate, r)], axis=1)
+        cmd[u(0, 1, r) < c.standing_prob] = 0.0
+        if self.fixed_command is not None:
+            cmd[:] = self.fixed_command
+        self.command[:] = np.tile(cmd, (self.num_envs // r, 1))
+
+    def fix_command(self, command: np.ndarray | None) -> None:
+        """Hold every env at this command, no resampling (evaluation); None resumes sampling."""
+        self.fixed_command = None if command is None else np.asarray(command, dtype=np.float64)
+        if command is None:
+            self._resample_commands()
+        else:
+            self.command[:] = np.broadcast_to(self.fixed_command, self.command.shape)
+
+    # -- rsl_rl contract -------------------------------------------------------------------
+    def _reset(self, ids: np.ndarray) -> None:
+        if len(ids) == 0:
+            return
+        self.engine.reset(ids)
+        self.last_action[ids] = 0.0
+        self.push_timer[ids] = 0.0
+        self.episode_length_buf[torch.as_tensor(ids)] = 0
+        self._target_height[ids] = self.engine._home_qpos[ids, 2] - 0.02
+
+    def _phase(self) -> np.ndarray:
+        t = self.episode_length_buf.numpy() * self.dt
+        return (t / self.cfg.observation.gait_period_s) % 1.0
+
+    def get_observations(self) -> TensorDict:
+        r = self.engine.read()
+        e = self.engine
+        noise = self._noise_rng if self.cfg.observation_noise else None
+        policy = obs_lib.from_readouts(self.cfg.observation, r, self.command, e.default_pose,
+                                       self.last_action, self._phase(), noise)
+        push_state = e.last_push * (self.push_timer > 0)[:, None]
+        privileged = np.concatenate([
+            r.base_lin_vel_body * 2.0,
+            (e.friction[:, None] - 0.8) / 0.4,
+            e.added_mass[:, None],
+            (e.motor_strength - 1.0) * 10.0,
+            push_state,
+            design_features(e.designs),
+        ], axis=1)
+        mg = 9.81 * 10.5
+        critic = np.concatenate([
+            (r.base_pos[:, 2:3] - self._target_height[:, None]) * 10.0,
+            r.foot_force / mg,
+            r.foot_pos[:, :, 2] * 10.0,
+            r.base_lin_vel_body * 2.0,
+        ], axis=1)
+        return TensorDict({
+            "policy": torch.from_numpy(policy),
+            "privileged": torch.from_numpy(privileged.astype(np.float32)),
+            "critic": torch.from_numpy(critic.astype(np.float32)),
+        }, batch_size=[self.num_envs])
+
+    def targets(self, actions: np.ndarray) -> np.ndarray:
+        a = np.clip(actions, -self.task.action_clip, self.task.action_clip)
+        return self.engine.default_pose + self.task.action_scale * a
+
+    def step(self, actions: torch.Tensor):
+        a = np.nan_to_num(actions.detach().cpu().numpy().astype(np.float64), nan=0.0)
+        a = np.clip(a, -self.task.action_clip, self.task.action_clip)
+        r = self.engine.step(self.targets(a))
+        self.global_step += 1
+        self.episode_length_buf += 1
+        self.push_timer = np.where(self.engine.push_active, 0.5, np.maximum(self.push_timer - self.dt, 0.0))
+        if self.global_step % max(1, round(self.task.commands.resample_s / self.dt)) == 0:
+            self._resample_commands()
+
+        gravity = r.projected_gravity
+        finite = np.isfinite(self.engine._state).all(axis=1)
+        height = r.base_pos[:, 2]
+        terminated = (~finite) | (height < self.task.termination_height_ratio * (self._target_height + 0.02)) \
+            | (gravity[:, 2] > self.task.termination_gravity_z)
+        time_outs = self.episode_length_buf.numpy() >= self.max_episode_length
+        phase = self._phase()
+        stance = np.stack([phase < self.task.stance_fraction,
+                           ((phase + 0.5) % 1.0) < self.task.stance_fraction], axis=1)
+        inputs = RewardInputs(
+            command=self.command, lin_vel_body=r.base_lin_vel_body, ang_vel_body=r.base_ang_vel_body,
+            gravity=gravity, base_height=height, target_height=self._target_height,
+            joint_pos=r.joint_pos, joint_vel=r.joint_vel, joint_torque=r.joint_torque,
+            joint_power=r.joint_power, action=a, last_action=self.last_action,
+            lower=self._lower, upper=self._upper, foot_z=r.foot_pos[:, :, 2], foot_force=r.foot_force,
+            foot_speed_xy=np.linalg.norm(r.foot_vel[:, :, :2], axis=2), stance=stance,
+            terminated=terminated, hip_idx=self._hip_idx, sigma=self.task.tracking_sigma,
+            swing_height=self.task.swing_height_m,
+        )
+        terms = compute_rewards(self.task.weights, inputs, self.dt)
+        reward = np.sum(list(terms.values()), axis=0)
+        if self.task.only_positive_rewards:
+            reward = np.clip(reward, 0.0, None)
+        reward = np.nan_to_num(reward, nan=0.0)
+        for k, v in terms.items():
+            self._episode_sums[k] += v
+        self.reward_sum += reward
+        self.last_action = a
+
+        dones = terminated | time_outs
+        extras: dict = {"time_outs": torch.from_numpy(time_outs & ~terminated)}
+        done_ids = np.flatnonzero(dones)
+        if len(done_ids):
+            ep = {f"rew_{k}": float(np.mean(v[done_ids])) for k, v in self._episode_sums.items()}
+            ep["fall_rate"] = float(np.mean(terminated[done_ids]))
+            extras["episode"] = ep
+            for v in self._episode_sums.values():
+                v[done_ids] = 0.0
+            self.engine.randomize(done_ids)
+            self._reset(done_ids)
+        self.terminated = terminated
+        obs = self.get_observations()
+        return obs, torch.from_numpy(reward.astype(np.float32)), torch.from_numpy(dones), extras

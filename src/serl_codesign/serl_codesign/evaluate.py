@@ -1,0 +1,108 @@
+"""`serl evaluate`: the teacher at the best design over fixed seeds (paper Table
+"Performance Testing"): velocity tracking error, fall rate over 20 s episodes with pushes,
+cost of transport COT = P / (m g v) with P the joint mechanical power, max velocity, Froude."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from serl_codesign.env import SerlEnv
+from serl_codesign.training import load_teacher, make_env, preset_of
+
+G = 9.81
+
+
+@dataclass
+class RolloutStats:
+    """Per-env statistics of one episode from reset; an env stops counting when it falls."""
+
+    reward: np.ndarray  # (N,) accumulated reward
+    fell: np.ndarray  # (N,) bool
+    vel_error: np.ndarray  # (N,) mean |v_xy - cmd_xy| while upright
+    mean_vx: np.ndarray  # (N,) mean forward velocity while upright
+    mean_power: np.ndarray  # (N,) mean sum |tau qd| while upright, W
+    distance: np.ndarray  # (N,) x travelled while upright
+
+
+def rollout(env: SerlEnv, policy, steps: int, settle_steps: int = 50) -> RolloutStats:
+    """Run the deterministic policy `steps` control steps from a reset of every env."""
+    n = env.num_envs
+    env.reset_all()
+    obs = env.get_observations()
+    alive = np.ones(n, dtype=bool)
+    reward = np.zeros(n)
+    err, vx, power, count = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+    x0 = env.engine.read().base_pos[:, 0].copy()
+    x_last = x0.copy()
+    with torch.inference_mode():
+        for t in range(steps):
+            obs, rew, dones, _ = env.step(policy(obs))
+            r = env.engine.read()
+            reward += rew.numpy() * alive
+            fell_now = env.terminated & alive
+            alive &= ~env.terminated
+            if t >= settle_steps:
+                m = alive
+                err[m] += np.linalg.norm(r.base_lin_vel_body[m, :2] - env.command[m, :2], axis=1)
+                vx[m] += r.base_lin_vel_world[m, 0]
+                power[m] += np.abs(r.joint_power[m]).sum(axis=1)
+                count[m] += 1
+            x_last[alive] = r.base_pos[alive, 0]
+            del fell_now
+    c = np.maximum(count, 1)
+    return RolloutStats(reward, ~alive, err / c, vx / c, power / c, x_last - x0)
+
+
+def robot_mass(env: SerlEnv) -> np.ndarray:
+    return np.array([m.body_mass.sum() for m in env.engine.models])
+
+
+def evaluate(run_dir: Path, speeds: tuple[float, ...] = (0.25, 0.5, 0.75), num_envs: int = 64,
+             seed: int = 12345, design: tuple[float, float] | None = None) -> dict:
+    run_dir = Path(run_dir)
+    preset, task, _ = preset_of(run_dir)
+    best = json.loads((run_dir / "best_design.json").read_text())
+    design = design or (best["thigh_m"], best["shin_m"])
+    designs = np.tile(np.asarray(design, dtype=np.float64), (num_envs, 1))
+    env = make_env(preset, task, designs, seed=seed, envs_per_individual=1)
+    runner = load_teacher(run_dir, env)
+    policy = runner.get_inference_policy()
+    steps = env.max_episode_length  # 20 s with pushes every 5 s
+    out: dict = {"task": task, "design": list(design), "num_envs": num_envs, "seed": seed,
+                 "episode_s": steps * env.dt, "tracking": {}}
+    mass = robot_mass(env)
+    falls, cots = [], []
+    for v in speeds:
+        env.seed(seed)
+        env.fix_command(np.array([v, 0.0, 0.0]))
+        st = rollout(env, policy, steps)
+        up = ~st.fell
+        cot = st.mean_power[up] / (mass[up] * G * np.maximum(st.mean_vx[up], 1e-3))
+        out["tracking"][f"{v:.2f}"] = {
+            "tracking_error_mps": float(np.mean(st.vel_error[up])) if up.any() else None,
+            "mean_vx_mps": float(np.mean(st.mean_vx[up])) if up.any() else None,
+            "fall_rate": float(np.mean(st.fell)), "cot": float(np.median(cot)) if up.any() else None}
+        falls.append(np.mean(st.fell))
+        if up.any():
+            cots.append(float(np.median(cot)))
+    at = out["tracking"].get("0.50", next(iter(out["tracking"].values())))
+    out["tracking_error_mps"] = at["tracking_error_mps"]
+    out["fall_rate"] = float(np.mean(falls))
+    out["cot"] = at["cot"]
+    # Maximum flat-ground velocity: the 'go' command of max_velocity, or the fastest
+    # tracked command; Froude number v^2 / (g l) with l the leg length (thigh + shin).
+    env.seed(seed)
+    env.fix_command(np.array([1.0 if task == "max_velocity" else max(speeds), 0.0, 0.0]))
+    st = rollout(env, policy, steps)
+    vmax = float(np.mean(st.mean_vx[~st.fell])) if (~st.fell).any() else 0.0
+    out["max_velocity_mps"] = vmax
+    out["froude"] = vmax**2 / (G * (design[0] + design[1]))
+    for k in ("wall_time_s", "env_steps", "peak_rss_mb"):
+        out[k] = best.get(k)
+    (run_dir / "metrics.json").write_text(json.dumps(out, indent=2))
+    return out

@@ -1,0 +1,138 @@
+"""SERL (paper Algorithm 1): warm-up PPO over random designs, then per evolution iteration
+set designs -> N_it PPO iterations -> fitness from each individual's accumulated reward ->
+next population (GA). Checkpoint per evolution iteration; `resume` continues a killed run
+to the same history as an uninterrupted one: every chunk of PPO iterations starts from a
+reset population and re-seeded streams, and the checkpoint holds the full learner state.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import resource
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from serl_codesign.evolution import GAConfig, GeneticAlgorithm, generation_summary
+from serl_codesign.presets import Preset
+from serl_codesign.training import make_env, make_runner, train_cfg_for
+
+HISTORY_FIELDS = ["iteration", "phase", "env_steps", "wall_time_s", "mean_reward", "max_fitness",
+                  "best_thigh_m", "best_shin_m", "mean_thigh_m", "mean_shin_m", "reward_var",
+                  "designs", "rewards"]
+
+
+def _chunk_seed(seed: int, chunk: int) -> int:
+    return seed * 100_003 + chunk
+
+
+def _write_history(path: Path, rows: list[dict]) -> None:
+    with path.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=HISTORY_FIELDS)
+        w.writeheader()
+        w.writerows(rows)
+
+
+def peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def evolve(task: str, preset: Preset, seed: int, out: Path, resume: bool = False,
+           stop_after_chunks: int | None = None) -> dict:
+    """Run SERL into `out`; returns the best design. `stop_after_chunks` (tests) stops early
+    as if killed after that many chunks were checkpointed."""
+    out.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(preset.torch_threads)
+    ga = GeneticAlgorithm(GAConfig(population_size=preset.population_size,
+                                   variance_threshold=preset.variance_threshold), seed=seed)
+    warm_rng = np.random.default_rng([seed, 99])
+    train_cfg = train_cfg_for(preset)
+    run_config = {"task": task, "preset": preset.name, "seed": seed, "preset_values": preset.to_dict(),
+                  "train_cfg": train_cfg, "ga": ga.cfg.to_dict()}
+    (out / "run_config.json").write_text(json.dumps(run_config, indent=2))
+
+    designs = ga.initial_population()
+    env = make_env(preset, task, designs, seed=seed)
+    runner = make_runner(env, train_cfg, log_dir=str(out / "tensorboard"))
+    history: list[dict] = []
+    chunk, env_steps, wall = 0, 0, 0.0
+    ckpt_path = out / "checkpoint.pt"
+    if resume and ckpt_path.exists():
+        ck = torch.load(ckpt_path, weights_only=False)
+        runner.alg.load(ck["alg"], None, True)
+        runner.alg.learning_rate = ck["learning_rate"]
+        for g in runner.alg.optimizer.param_groups:
+            g["lr"] = ck["learning_rate"]
+        runner.current_learning_iteration = ck["learning_iteration"]
+        ga.load_state_dict(ck["ga"])
+        warm_rng.bit_generator.state = ck["warm_rng"]
+        designs, history = np.asarray(ck["designs"]), ck["history"]
+        chunk, env_steps, wall = ck["chunk"], ck["env_steps"], ck["wall_time_s"]
+
+    n_warm = -(-preset.warmup_iterations // preset.iterations_per_evolution)
+    total = n_warm + preset.num_evolutions
+    steps_per_chunk = preset.iterations_per_evolution * env.num_envs * preset.steps_per_env
+    log = (out / "rsl_rl.log").open("a")
+    bar = tqdm(total=total, initial=chunk, desc=f"SERL {task}/{preset.name}", unit="chunk",
+               file=sys.stderr, dynamic_ncols=True)
+    converged = False
+    chunks_run = 0
+    while chunk < total and not converged:
+        t0 = time.time()
+        warm = chunk < n_warm
+        population = ga.quantize(warm_rng.uniform(0.2, 0.4, designs.shape)) if warm else designs
+        s = _chunk_seed(seed, chunk)
+        torch.manual_seed(s)
+        env.seed(s)
+        env.set_population(population)
+        env.begin_fitness()
+        runner.learn_quietly(preset.iterations_per_evolution, log)
+        rewards = env.individual_rewards()
+        env_steps += steps_per_chunk
+        wall += time.time() - t0
+        row = {"iteration": chunk, "phase": "warmup" if warm else "evolution", "env_steps": env_steps,
+               "wall_time_s": round(wall, 2), **generation_summary(population, rewards, ga.cfg.eps),
+               "designs": json.dumps(np.round(population, 2).tolist()),
+               "rewards": json.dumps(np.round(rewards, 5).tolist())}
+        history.append({k: row[k] for k in HISTORY_FIELDS})
+        if not warm:
+            converged = ga.converged(rewards)
+            designs = ga.next_generation(population, rewards)
+            best = ga.best(population, rewards)
+            bar.set_postfix(best=f"{best[0][0]:.2f}/{best[0][1]:.2f}", R=f"{rewards.mean():.2f}")
+        else:
+            bar.set_postfix(warmup=f"{chunk + 1}/{n_warm}", R=f"{rewards.mean():.2f}")
+        chunk += 1
+        bar.update(1)
+        torch.save({"alg": runner.alg.save(), "learning_rate": runner.alg.learning_rate,
+                    "learning_iteration": runner.current_learning_iteration, "ga": ga.state_dict(),
+                    "warm_rng": warm_rng.bit_generator.state, "designs": designs, "history": history,
+                    "chunk": chunk, "env_steps": env_steps, "wall_time_s": wall}, ckpt_path)
+        _write_history(out / "history.csv", history)
+        chunks_run += 1
+        if stop_after_chunks is not None and chunks_run >= stop_after_chunks:
+            bar.close()
+            return {}
+    bar.close()
+    log.close()
+    runner.allow_save = True
+    runner.save(str(out / "teacher.pt"), infos={"task": task, "seed": seed})
+    last = [r for r in history if r["phase"] == "evolution"][-1]
+    pop, rew = np.asarray(json.loads(last["designs"])), np.asarray(json.loads(last["rewards"]))
+    (bt, bs), best_r = ga.best(pop, rew)
+    mode_vals, counts = np.unique(pop, axis=0, return_counts=True)
+    best = {"thigh_m": round(float(bt), 2), "shin_m": round(float(bs), 2),
+            "fitness": float(best_r - rew.min() + ga.cfg.eps), "reward": float(best_r),
+            "population_mode": np.round(mode_vals[np.argmax(counts)], 2).tolist(),
+            "converged": bool(converged), "env_steps": env_steps, "wall_time_s": round(wall, 1),
+            "peak_rss_mb": round(peak_rss_mb(), 1), "task": task, "preset": preset.name, "seed": seed}
+    (out / "best_design.json").write_text(json.dumps(best, indent=2))
+    from serl_codesign.plots import plot_history
+
+    plot_history(out / "history.csv", out)
+    return best

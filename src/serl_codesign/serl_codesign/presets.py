@@ -1,0 +1,41 @@
+"""Run sizes: `paper` (the paper's numbers), `cpu` (this 2-core machine), `smoke` (minutes)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+
+@dataclass(frozen=True)
+class Preset:
+    name: str
+    population_size: int
+    envs_per_individual: int
+    warmup_iterations: int  # PPO iterations over random designs before evolution
+    iterations_per_evolution: int  # N_it
+    num_evolutions: int  # N_e
+    steps_per_env: int
+    hidden_dims: tuple[int, ...]
+    epochs: int
+    mini_batches: int
+    variance_threshold: float
+    torch_threads: int = 2
+
+    @property
+    def num_envs(self) -> int:
+        return self.population_size * self.envs_per_individual
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+PRESETS = {
+    "paper": Preset("paper", 250, 16, 500, 10, 100, 96, (512, 256, 128), 5, 4, 1e-4),
+    "cpu": Preset("cpu", 32, 16, 360, 10, 24, 24, (256, 128, 64), 4, 4, 1e-4),
+    "smoke": Preset("smoke", 8, 2, 4, 2, 3, 16, (64, 64), 2, 2, 0.0),
+}
+
+
+def get_preset(name: str) -> Preset:
+    if name not in PRESETS:
+        raise ValueError(f"unknown preset {name!r}; choose from {sorted(PRESETS)}")
+    return PRESETS[name]

@@ -1,0 +1,77 @@
+"""`serl sweep`: the trained teacher's reward on every design of the grid (the paper's
+base3D / speed3D figures), next to the GA's answer. `--retrain` trains a fresh policy per
+design on a coarse grid (the expensive check)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from serl_codesign.evaluate import rollout
+from serl_codesign.training import load_teacher, make_env, make_runner, preset_of
+
+
+def _smooth(grid: np.ndarray) -> np.ndarray:
+    """3 x 3 mean (edge-aware): the optimum of a noisy reward surface."""
+    p = np.pad(grid, 1, constant_values=np.nan)
+    stack = np.stack([p[i:i + grid.shape[0], j:j + grid.shape[1]] for i in range(3) for j in range(3)])
+    return np.nanmean(stack, axis=0)
+
+
+def sweep(run_dir: Path, retrain: bool = False, replicas: int = 4, episode_s: float = 10.0,
+          seed: int = 777) -> dict:
+    run_dir = Path(run_dir)
+    preset, task, _ = preset_of(run_dir)
+    step = 0.05 if retrain else 0.01
+    values = np.round(np.arange(0.20, 0.40 + 1e-9, step), 2)
+    designs = np.array([(t, s) for t in values for s in values])
+    steps = int(round(episode_s / 0.02))
+    if retrain:
+        rewards = np.zeros(len(designs))
+        for k, d in enumerate(designs):
+            env = make_env(preset, task, d[None], seed=seed, envs_per_individual=64)
+            runner = make_runner(env, load_teacher_cfg(run_dir), log_dir=None)
+            torch.manual_seed(seed)
+            with open("/dev/null", "w") as devnull:
+                runner.learn_quietly(preset.warmup_iterations, devnull)
+            rewards[k] = rollout(env, runner.get_inference_policy(), steps).reward.mean()
+    else:
+        env = make_env(preset, task, designs, seed=seed, envs_per_individual=replicas)
+        runner = load_teacher(run_dir, env)
+        torch.manual_seed(seed)
+        st = rollout(env, runner.get_inference_policy(), steps)
+        rewards = st.reward.reshape(len(designs), replicas).mean(axis=1)
+    grid = rewards.reshape(len(values), len(values))
+    smooth = _smooth(grid)
+    i, j = np.unravel_index(np.argmax(smooth), grid.shape)
+    ri, rj = np.unravel_index(np.argmax(grid), grid.shape)
+    ga = None
+    best_path = run_dir / "best_design.json"
+    if best_path.exists():
+        b = json.loads(best_path.read_text())
+        ga = (b["thigh_m"], b["shin_m"])
+    out = {
+        "task": task, "retrain": retrain, "episode_s": episode_s, "replicas": replicas,
+        "thigh_m": values.tolist(), "shin_m": values.tolist(), "reward": grid.round(5).tolist(),
+        "grid_optimum": {"thigh_m": float(values[i]), "shin_m": float(values[j]),
+                         "reward_smoothed": float(smooth[i, j]), "method": "argmax of 3x3-smoothed grid"},
+        "raw_argmax": {"thigh_m": float(values[ri]), "shin_m": float(values[rj]), "reward": float(grid[ri, rj])},
+        "ga_design": None if ga is None else {"thigh_m": ga[0], "shin_m": ga[1]},
+    }
+    if ga is not None:
+        out["ga_vs_grid_m"] = {"thigh": round(abs(ga[0] - values[i]), 3), "shin": round(abs(ga[1] - values[j]), 3)}
+    name = "sweep_retrain" if retrain else "sweep"
+    (run_dir / f"{name}.json").write_text(json.dumps(out, indent=1))
+    from serl_codesign.plots import plot_sweep
+
+    plot_sweep(out, run_dir / f"{name}.png", ga_design=ga)
+    return out
+
+
+def load_teacher_cfg(run_dir: Path) -> dict:
+    from serl_codesign.training import load_run_config
+
+    return load_run_config(run_dir)["train_cfg"]

@@ -1,0 +1,134 @@
+"""What every SERL task shares: its typed config and the reward terms of the
+legged-locomotion literature (legged_gym / unitree_rl_gym / MuJoCo Playground)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class CommandConfig:
+    """Velocity commands, resampled every `resample_s` from a stream shared by all
+    individuals (fair rules). `standing_prob` of the draws are zero commands."""
+
+    vx: tuple[float, float] = (-0.2, 0.8)
+    vy: tuple[float, float] = (-0.2, 0.2)
+    yaw_rate: tuple[float, float] = (-0.5, 0.5)
+    resample_s: float = 5.0
+    standing_prob: float = 0.1
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    name: str
+    commands: CommandConfig = field(default_factory=CommandConfig)
+    episode_length_s: float = 20.0
+    push_interval_s: float = 5.0
+    push_max_velocity_mps: float = 0.4
+    action_scale: float = 0.25
+    action_clip: float = 5.0
+    tracking_sigma: float = 0.25
+    swing_height_m: float = 0.06
+    stance_fraction: float = 0.55
+    termination_height_ratio: float = 0.6  # of the design's standing base height
+    termination_gravity_z: float = -0.6  # projected gravity z above this = fallen
+    only_positive_rewards: bool = True
+    # Reward weights; a term with weight 0 is not computed. Multiplied by the control dt.
+    weights: dict[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        unknown = set(self.weights) - set(REWARD_TERMS)
+        if unknown:
+            raise ValueError(f"task {self.name}: unknown reward terms {sorted(unknown)}; "
+                             f"known: {sorted(REWARD_TERMS)}")
+
+
+@dataclass
+class RewardInputs:
+    """What the reward terms read, all (N, ...) numpy arrays."""
+
+    command: np.ndarray
+    lin_vel_body: np.ndarray
+    ang_vel_body: np.ndarray
+    gravity: np.ndarray
+    base_height: np.ndarray
+    target_height: np.ndarray
+    joint_pos: np.ndarray
+    joint_vel: np.ndarray
+    joint_torque: np.ndarray
+    joint_power: np.ndarray
+    action: np.ndarray
+    last_action: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    foot_z: np.ndarray  # (N, 2)
+    foot_force: np.ndarray  # (N, 2)
+    foot_speed_xy: np.ndarray  # (N, 2)
+    stance: np.ndarray  # (N, 2) bool, gait clock says this foot should be on the ground
+    terminated: np.ndarray  # (N,) bool
+    hip_idx: np.ndarray  # indices of hip roll/yaw joints
+    sigma: float
+    swing_height: float
+
+
+def _track_lin(r: RewardInputs) -> np.ndarray:
+    err = np.sum((r.command[:, :2] - r.lin_vel_body[:, :2]) ** 2, axis=1)
+    return np.exp(-err / r.sigma)
+
+
+def _track_ang(r: RewardInputs) -> np.ndarray:
+    return np.exp(-((r.command[:, 2] - r.ang_vel_body[:, 2]) ** 2) / r.sigma)
+
+
+def _forward(r: RewardInputs) -> np.ndarray:
+    return np.clip(r.lin_vel_body[:, 0], -1.0, 3.0)
+
+
+def _lateral(r: RewardInputs) -> np.ndarray:
+    return r.lin_vel_body[:, 1] ** 2
+
+
+def _contact(r: RewardInputs) -> np.ndarray:
+    in_contact = r.foot_force > 1.0
+    return np.sum(in_contact == r.stance, axis=1).astype(np.float64)
+
+
+def _swing(r: RewardInputs) -> np.ndarray:
+    swing = ~r.stance & (r.foot_force <= 1.0)
+    return np.sum(((r.foot_z - r.swing_height) ** 2) * swing, axis=1)
+
+
+def _limits(r: RewardInputs) -> np.ndarray:
+    margin = 0.05 * (r.upper - r.lower)
+    out = np.clip(r.lower + margin - r.joint_pos, 0, None) + np.clip(r.joint_pos - (r.upper - margin), 0, None)
+    return np.sum(out, axis=1)
+
+
+REWARD_TERMS = {
+    "tracking_lin_vel": _track_lin,
+    "tracking_ang_vel": _track_ang,
+    "forward_velocity": _forward,
+    "lateral_velocity": _lateral,
+    "lin_vel_z": lambda r: r.lin_vel_body[:, 2] ** 2,
+    "ang_vel_xy": lambda r: np.sum(r.ang_vel_body[:, :2] ** 2, axis=1),
+    "orientation": lambda r: np.sum(r.gravity[:, :2] ** 2, axis=1),
+    "base_height": lambda r: (r.base_height - r.target_height) ** 2,
+    "torques": lambda r: np.sum(r.joint_torque**2, axis=1),
+    "energy": lambda r: np.sum(np.abs(r.joint_power), axis=1),
+    "dof_vel": lambda r: np.sum(r.joint_vel**2, axis=1),
+    "action_rate": lambda r: np.sum((r.action - r.last_action) ** 2, axis=1),
+    "dof_pos_limits": _limits,
+    "hip_pos": lambda r: np.sum(r.joint_pos[:, r.hip_idx] ** 2, axis=1),
+    "contact": _contact,
+    "feet_swing_height": _swing,
+    "feet_slip": lambda r: np.sum(r.foot_speed_xy**2 * (r.foot_force > 1.0), axis=1),
+    "alive": lambda r: np.ones(len(r.base_height)),
+    "termination": lambda r: r.terminated.astype(np.float64),
+}
+
+
+def compute_rewards(weights: dict[str, float], inputs: RewardInputs, dt: float) -> dict[str, np.ndarray]:
+    """Each weighted term (already × weight × dt), keyed by term name."""
+    return {k: REWARD_TERMS[k](inputs) * (w * dt) for k, w in weights.items() if w != 0.0}

@@ -1,0 +1,77 @@
+"""Building the teacher's environment and rsl_rl runner from a run directory's config,
+so evolve, sweep, evaluate and distill all load the same teacher the same way."""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import torch
+from rsl_rl.runners import OnPolicyRunner
+
+from serl_codesign.env import EnvConfig, SerlEnv
+from serl_codesign.presets import Preset, get_preset
+from serl_codesign.tasks import make_task
+from serl_codesign.teacher import ppo_train_cfg
+
+
+class SerlRunner(OnPolicyRunner):
+    """OnPolicyRunner whose own end-of-learn checkpoints are skipped: SERL checkpoints
+    once per evolution iteration with its full state (GA, history, optimizer)."""
+
+    allow_save = False
+
+    def save(self, path: str, infos: dict | None = None) -> None:
+        if self.allow_save:
+            super().save(path, infos)
+
+    def learn_quietly(self, iterations: int, log_file) -> None:
+        """Run PPO iterations with rsl_rl's console report sent to `log_file`."""
+        with contextlib.redirect_stdout(log_file):
+            self.learn(iterations)
+        self.current_learning_iteration += 1
+
+
+def train_cfg_for(preset: Preset) -> dict:
+    return ppo_train_cfg(list(preset.hidden_dims), preset.steps_per_env, preset.epochs, preset.mini_batches)
+
+
+def make_env(preset: Preset, task_name: str, designs: np.ndarray, seed: int, num_envs: int | None = None,
+             envs_per_individual: int | None = None, randomize: bool = True) -> SerlEnv:
+    from wow_orin_sim.config import RandomizationConfig
+
+    r = envs_per_individual or preset.envs_per_individual
+    n = num_envs or (len(designs) * r)
+    cfg = EnvConfig(num_envs=n, envs_per_individual=r, randomization=RandomizationConfig(enabled=randomize))
+    return SerlEnv(cfg, make_task(task_name), designs, seed=seed)
+
+
+def make_runner(env: SerlEnv, train_cfg: dict, log_dir: str | None) -> SerlRunner:
+    with open(os.devnull, "w") as devnull, contextlib.redirect_stdout(devnull):
+        return SerlRunner(env, copy.deepcopy(train_cfg), log_dir=log_dir, device="cpu")
+
+
+def load_run_config(run_dir: Path) -> dict:
+    path = Path(run_dir) / "run_config.json"
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: not a SERL run directory (run_config.json missing)")
+    return json.loads(path.read_text())
+
+
+def load_teacher(run_dir: Path, env: SerlEnv) -> SerlRunner:
+    """The trained teacher of a run, bound to `env` (any designs, any number of envs)."""
+    rc = load_run_config(run_dir)
+    runner = make_runner(env, rc["train_cfg"], log_dir=None)
+    ckpt = torch.load(Path(run_dir) / "teacher.pt", weights_only=False, map_location="cpu")
+    runner.alg.actor.load_state_dict(ckpt["actor_state_dict"])
+    runner.alg.critic.load_state_dict(ckpt["critic_state_dict"])
+    return runner
+
+
+def preset_of(run_dir: Path) -> tuple[Preset, str, int]:
+    rc = load_run_config(run_dir)
+    return get_preset(rc["preset"]), rc["task"], int(rc["seed"])

@@ -1,0 +1,133 @@
+"""The deployable observation o_t: one definition for training (batched engine readouts)
+and deployment (single ROS messages), so the two cannot drift apart.
+
+Layout (38 values): body angular velocity (3) · projected gravity (3) · velocity command
+(3) · joint positions relative to the default pose (9) · joint velocities (9) · last action
+(9) · gait clock sin/cos (2). Scales follow unitree_rl_gym's G1 (see shared/notes).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+NUM_JOINTS = 9
+TERMS: tuple[tuple[str, int], ...] = (
+    ("base_ang_vel", 3),
+    ("projected_gravity", 3),
+    ("command", 3),
+    ("joint_pos", NUM_JOINTS),
+    ("joint_vel", NUM_JOINTS),
+    ("last_action", NUM_JOINTS),
+    ("gait_phase", 2),
+)
+OBS_DIM = sum(n for _, n in TERMS)
+
+
+@dataclass(frozen=True)
+class ObservationConfig:
+    """Scales, noise (uniform ± amplitude, in physical units) and the gait clock."""
+
+    ang_vel_scale: float = 0.25
+    command_scale: tuple[float, float, float] = (2.0, 2.0, 0.25)
+    joint_pos_scale: float = 1.0
+    joint_vel_scale: float = 0.05
+    gait_period_s: float = 0.8
+    noise_ang_vel: float = 0.2
+    noise_gravity: float = 0.05
+    noise_joint_pos: float = 0.01
+    noise_joint_vel: float = 1.5
+
+    @property
+    def dim(self) -> int:
+        return OBS_DIM
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["command_scale"] = list(self.command_scale)
+        d["terms"] = [{"name": n, "size": s} for n, s in TERMS]
+        d["dim"] = OBS_DIM
+        return d
+
+    @staticmethod
+    def from_dict(d: dict) -> ObservationConfig:
+        keys = set(ObservationConfig.__dataclass_fields__)
+        terms = [(t["name"], int(t["size"])) for t in d.get("terms", [])]
+        if terms and tuple(terms) != TERMS:
+            raise ValueError(f"observation terms {terms} differ from this software's layout {list(TERMS)}")
+        cfg = {k: v for k, v in d.items() if k in keys}
+        if "command_scale" in cfg:
+            cfg["command_scale"] = tuple(float(x) for x in cfg["command_scale"])
+        return ObservationConfig(**cfg)
+
+
+def gravity_from_quat(quat: np.ndarray) -> np.ndarray:
+    """Unit gravity in the body frame from (N, 4) w x y z orientation: R^T (0, 0, -1)."""
+    w, x, y, z = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
+    return -np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=1)
+
+
+def gait_clock(phase: np.ndarray) -> np.ndarray:
+    """(N,) phase in [0, 1) of the left leg -> (N, 2) sin/cos."""
+    a = 2.0 * np.pi * phase
+    return np.stack([np.sin(a), np.cos(a)], axis=1)
+
+
+def build(cfg: ObservationConfig, ang_vel: np.ndarray, quat: np.ndarray, command: np.ndarray,
+          joint_pos: np.ndarray, joint_vel: np.ndarray, default_pose: np.ndarray,
+          last_action: np.ndarray, phase: np.ndarray,
+          rng: np.random.Generator | None = None) -> np.ndarray:
+    """The (N, 38) float32 observation. `rng` adds the configured noise (training only)."""
+    ang_vel, quat = np.atleast_2d(ang_vel), np.atleast_2d(quat)
+    joint_pos, joint_vel = np.atleast_2d(joint_pos), np.atleast_2d(joint_vel)
+    gravity = gravity_from_quat(quat)
+    dq = joint_pos - np.atleast_2d(default_pose)
+    qd = joint_vel
+    if rng is not None:
+        n = len(ang_vel)
+        ang_vel = ang_vel + rng.uniform(-1, 1, (n, 3)) * cfg.noise_ang_vel
+        gravity = gravity + rng.uniform(-1, 1, (n, 3)) * cfg.noise_gravity
+        dq = dq + rng.uniform(-1, 1, dq.shape) * cfg.noise_joint_pos
+        qd = qd + rng.uniform(-1, 1, qd.shape) * cfg.noise_joint_vel
+    parts = (
+        ang_vel * cfg.ang_vel_scale,
+        gravity,
+        np.atleast_2d(command) * np.asarray(cfg.command_scale),
+        dq * cfg.joint_pos_scale,
+        qd * cfg.joint_vel_scale,
+        np.atleast_2d(last_action),
+        gait_clock(np.atleast_1d(phase)),
+    )
+    n = len(ang_vel)
+    return np.concatenate([np.broadcast_to(p, (n, p.shape[-1])) for p in parts], axis=1).astype(np.float32)
+
+
+def from_readouts(cfg: ObservationConfig, readouts, command: np.ndarray, default_pose: np.ndarray,
+                  last_action: np.ndarray, phase: np.ndarray,
+                  rng: np.random.Generator | None = None) -> np.ndarray:
+    """From the batched engine's readouts: the IMU's gyro and orientation, the joints."""
+    return build(cfg, readouts.base_ang_vel_body, readouts.imu_quat, command, readouts.joint_pos,
+                 readouts.joint_vel, default_pose, last_action, phase, rng)
+
+
+def joint_arrays(joint_names: list[str], names: list[str], position, velocity) -> tuple[np.ndarray, np.ndarray]:
+    """Reorder a JointState's fields into `joint_names` order; KeyError names a missing joint."""
+    index = {n: i for i, n in enumerate(names)}
+    missing = [n for n in joint_names if n not in index]
+    if missing:
+        raise KeyError(f"JointState lacks joints {missing}")
+    if len(position) != len(names) or len(velocity) != len(names):
+        raise ValueError("JointState position/velocity length differs from its names")
+    order = [index[n] for n in joint_names]
+    return np.asarray(position, dtype=np.float64)[order], np.asarray(velocity, dtype=np.float64)[order]
+
+
+def from_messages(cfg: ObservationConfig, joint_names: list[str], joint_state, imu, command: np.ndarray,
+                  default_pose: np.ndarray, last_action: np.ndarray, phase: float) -> np.ndarray:
+    """From one sensor_msgs/JointState and one sensor_msgs/Imu (what the policy node gets)."""
+    q, qd = joint_arrays(joint_names, list(joint_state.name), joint_state.position, joint_state.velocity)
+    o = imu.orientation
+    w = imu.angular_velocity
+    return build(cfg, np.array([[w.x, w.y, w.z]]), np.array([[o.w, o.x, o.y, o.z]]), command,
+                 q[None], qd[None], default_pose, last_action, np.array([phase]))[0]
