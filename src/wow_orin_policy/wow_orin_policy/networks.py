@@ -1,0 +1,54 @@
+"""The deployable student: velocity estimator + GRU + MLP head, one TorchScript module.
+
+Training (serl_codesign's rsl_rl student model) and deployment (student.pt in a bundle)
+share this definition. At batch 1 the module keeps its GRU hidden state as a buffer:
+`forward(o_t) -> [action (9), v̂_t (3)]`, `reset()` zeroes the memory.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+ACTION_DIM = 9
+VELOCITY_DIM = 3
+
+
+def mlp(sizes: list[int], activation: type[nn.Module] = nn.ELU) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    for i in range(len(sizes) - 1):
+        layers.append(nn.Linear(sizes[i], sizes[i + 1]))
+        if i < len(sizes) - 2:
+            layers.append(activation())
+    return nn.Sequential(*layers)
+
+
+class DeployableStudent(nn.Module):
+    """o_t -> estimator -> v̂_t; GRU over (o_t, v̂_t) -> y_t; head(y_t) -> action."""
+
+    def __init__(self, obs_dim: int, estimator_dims: list[int], rnn_hidden_dim: int, head_dims: list[int],
+                 velocity_scale: float = 2.0):
+        super().__init__()
+        self.obs_dim = obs_dim
+        self.velocity_scale = velocity_scale  # the estimator predicts v × scale (as in privileged obs)
+        self.estimator = mlp([obs_dim, *estimator_dims, VELOCITY_DIM])
+        self.rnn = nn.GRU(obs_dim + VELOCITY_DIM, rnn_hidden_dim, num_layers=1)
+        self.head = mlp([rnn_hidden_dim, *head_dims, ACTION_DIM])
+        self.register_buffer("hidden_state", torch.zeros(1, 1, rnn_hidden_dim))
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        v = self.estimator(obs)
+        y, h = self.rnn(torch.cat([obs, v], dim=-1).unsqueeze(0), self.hidden_state)
+        self.hidden_state[:] = h
+        action = self.head(y.squeeze(0))
+        return torch.cat([action, v / self.velocity_scale], dim=-1)
+
+    @torch.jit.export
+    def reset(self) -> None:
+        self.hidden_state.zero_()
+
+
+def export_student(student: DeployableStudent, path: str) -> None:
+    """Write the TorchScript student (batch 1, CPU, eval mode)."""
+    scripted = torch.jit.script(student.cpu().eval())
+    scripted.save(path)
