@@ -11,6 +11,7 @@ from __future__ import annotations
 import heapq
 import itertools
 import sqlite3
+import struct
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -102,7 +103,7 @@ class _McapFile:
             try:
                 self._read_summary()
                 self.complete = True
-            except (McapError, ValueError, OSError, KeyError, EOFError) as exc:
+            except (McapError, ValueError, OSError, KeyError, EOFError, struct.error) as exc:
                 if not recover:
                     raise BagError(f"{path} is corrupt: cannot read its summary ({exc})") from None
         if not self.complete:
@@ -136,7 +137,7 @@ class _McapFile:
                 for record in StreamReader(f, validate_crcs=True).records:
                     if isinstance(record, Schema | Channel | Message):
                         yield record
-            except (McapError, ValueError, EOFError, OSError, KeyError):
+            except (McapError, ValueError, EOFError, OSError, KeyError, struct.error):
                 return  # the partial record at the end of a killed recording
 
     def _scan(self) -> int:
@@ -188,7 +189,7 @@ class _McapFile:
                             start_time=start, end_time=end, log_time_order=True):
                         yield BagMessage(ch.topic, schema.name if schema else "", msg.log_time,
                                          msg.data)
-                except (McapError, ValueError) as exc:
+                except (McapError, ValueError, struct.error) as exc:
                     raise BagError(f"{self.path} is corrupt: {exc}") from None
             return
         yield from _reorder(self._recovered(topics, start, end))
