@@ -29,3 +29,9 @@ def ros_env_module(request) -> dict[str, str]:
                   os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"))
         mp.setenv("PYTHONUNBUFFERED", "1")
         yield dict(os.environ)
+
+
+@pytest.fixture(scope="session")
+def sim_node_exe() -> str:
+    """The installed `sim_node` executable (what `ros2 run wow_orin_sim sim_node` runs)."""
+    return installed_exe("wow_orin_sim", "sim_node")

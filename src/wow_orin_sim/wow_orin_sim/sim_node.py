@@ -547,6 +547,14 @@ class VideoRecorder:
         self.renderer.close()
 
 
+def _spin(executor: SingleThreadedExecutor) -> None:
+    """The callback thread; Ctrl-C (rclpy's signal handler shuts the context) ends it quietly."""
+    try:
+        executor.spin()
+    except ExternalShutdownException:
+        pass
+
+
 def main(args: list[str] | None = None) -> int:
     rclpy.init(args=args)
     node: SimNode | None = None
@@ -557,7 +565,7 @@ def main(args: list[str] | None = None) -> int:
         node = SimNode()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        spin = threading.Thread(target=executor.spin, daemon=True)
+        spin = threading.Thread(target=_spin, args=(executor,), daemon=True)
         spin.start()
         node.run()
     except ParameterError as e:
