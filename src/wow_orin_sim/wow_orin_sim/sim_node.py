@@ -7,6 +7,13 @@ held across groups, so a 50 Hz policy command spans 4 groups. Physics runs in th
 thread (paced against a monotonic deadline); subscriptions and services run in an executor
 thread and touch the engine only under a lock.
 
+Damping request (the policy node's safe state): a /joint_commands JointState naming joints
+with an EMPTY position field and an all-zero velocity field (effort empty or zero) puts the
+robot in the damped safe state (stiffness 0, damping only) until the next normal command.
+In lockstep it advances one control period like any command. While lockstep waits for a
+command it republishes the current state every LOCKSTEP_IDLE_S (wall), so a client that
+joined late sees the first state and can answer it.
+
 Push: parameters `push_force` (world-frame N, [fx, fy, fz]) and `push_duration` (s), then
 call the std_srvs/Trigger service `~/push` (no custom srv type is available from PyPI).
 """
@@ -46,6 +53,8 @@ from wow_orin_sim.engine import BatchedEngine, Readouts  # noqa: E402
 
 MAX_LAG_S = 0.5  # wall seconds behind the pacing deadline before it is re-anchored
 DIAG_PERIOD_S = 0.5  # ~2 Hz diagnostics
+LOCKSTEP_IDLE_S = 0.1  # lockstep: republish the current state this often while no command comes
+DAMPING_REQUESTED = "damping requested on /joint_commands"
 
 
 class ParameterError(ValueError):
@@ -131,7 +140,7 @@ class SimNode(Node):
         self.rejected = 0
         self.accepted = 0
         self.paused = False
-        self.lockstep_queue: deque[np.ndarray] = deque()
+        self.lockstep_queue: deque[np.ndarray | None] = deque()
         self.lockstep_event = threading.Event()
         self.reanchor = True
         self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
@@ -267,8 +276,9 @@ class SimNode(Node):
         return SetParametersResult(successful=True)
 
     # -- commands and services --------------------------------------------------------------
-    def _parse_command(self, msg: JointState) -> np.ndarray | str:
-        """Effective actuator targets (table order) or the reason for rejecting the command.
+    def _parse_command(self, msg: JointState) -> np.ndarray | str | None:
+        """Effective actuator targets (table order), None for a damping request (empty
+        position, all-zero velocity), or the reason for rejecting the command.
 
         Velocity target and feed-forward fold into the position actuator's target:
         kp(q* - q) + kd(v* - qd) + ff = kp(q* + (kd v* + ff)/kp - q) - kd qd, so torque
@@ -282,6 +292,9 @@ class SimNode(Node):
             return f"unknown joint names {unknown}"
         if len(set(names)) != n:
             return "duplicate joint names"
+        if (len(msg.position) == 0 and len(msg.velocity) == n and not np.any(msg.velocity)
+                and not np.any(msg.effort)):
+            return None
         if len(msg.position) != n:
             return f"{n} names but {len(msg.position)} positions"
         for fld in ("velocity", "effort"):
@@ -317,11 +330,17 @@ class SimNode(Node):
             else:
                 self._accept(target)
 
-    def _accept(self, target: np.ndarray) -> None:
-        """A good command takes effect (called under the lock)."""
-        self.target = target
+    def _accept(self, target: np.ndarray | None) -> None:
+        """A good command (None: a damping request) takes effect (called under the lock)."""
         self.commanded = True
         self.last_cmd_sim_t = float(self.engine.read().time[0])
+        if target is None:
+            if self.damping_reason != DAMPING_REQUESTED:
+                self.get_logger().warn(f"damping: {DAMPING_REQUESTED}")
+                self.damping_reason = DAMPING_REQUESTED
+                self.engine.set_damping([0], True)
+            return
+        self.target = target
         if self.damping_reason:
             self.get_logger().info("command received: leaving damping")
             self.damping_reason = ""
@@ -384,10 +403,10 @@ class SimNode(Node):
         return r
 
     def _stamp(self, sim_t: float) -> Time:
-        if self.use_sim_time:
-            ns = round(sim_t * 1e9)
-            return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-        return self.get_clock().now().to_msg()
+        """Sim time under use_sim_time (the /clock we publish), else the system clock
+        (what the node's ROS clock reads then, without its per-call overhead)."""
+        ns = round(sim_t * 1e9) if self.use_sim_time else time.time_ns()
+        return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
     def _publish(self, r: Readouts) -> None:
         sim_t = float(r.time[0])
@@ -472,6 +491,7 @@ class SimNode(Node):
         groups_per_control = round(self.s.control_dt / self.s.group_dt)
         period = self.s.group_dt / self.s.real_time_factor if self.s.real_time_factor > 0 else 0.0
         deadline = time.monotonic()
+        idle_until = 0.0
         while rclpy.ok():
             now = time.monotonic()
             self._diagnostics(now)
@@ -480,6 +500,11 @@ class SimNode(Node):
                 continue
             if self.s.lockstep:
                 if not self.lockstep_event.wait(0.05):
+                    if time.monotonic() >= idle_until:
+                        idle_until = time.monotonic() + LOCKSTEP_IDLE_S
+                        with self.lock:
+                            r = self.engine.read()
+                        self._publish(r)
                     continue
                 with self.lock:
                     if not self.lockstep_queue:
