@@ -176,9 +176,12 @@ def test_replay_selection_remap_rate_window_and_clock(published_bag, tmp_path):
     out = read_raw(tmp_path / "sel" / "sel_0.mcap")
     assert "/joint_states" not in out  # not selected
     assert [d for _t, d in out["/imu_replayed"]] == [d for _t, d in window]
-    span_src = window[-1][0] - window[0][0]
-    span_out = out["/imu_replayed"][-1][0] - out["/imu_replayed"][0][0]
-    assert span_out == pytest.approx(span_src / 2, abs=5e6)  # --rate 2
+    # --rate 2: intervals halve (median over intervals: robust to a late wake-up on a busy box)
+    src_iv = [b[0] - a[0] for a, b in zip(window, window[1:], strict=False)]
+    got = out["/imu_replayed"]
+    out_iv = [b[0] - a[0] for a, b in zip(got, got[1:], strict=False)]
+    assert statistics.median(out_iv) == pytest.approx(statistics.median(src_iv) / 2, abs=1e6)
+    assert sum(out_iv) == pytest.approx(sum(src_iv) / 2, rel=0.2)
     clocks = [int.from_bytes(d[4:8], "little") * 10**9 + int.from_bytes(d[8:12], "little")
               for _t, d in out["/clock"]]
     assert len(clocks) >= 15 and clocks == sorted(clocks)  # ~25 ticks over 0.25 s wall

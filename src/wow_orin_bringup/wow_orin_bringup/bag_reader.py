@@ -236,7 +236,7 @@ class _SqliteFile:
         if _magic(path, 16) != SQLITE_MAGIC:
             raise BagError(f"{path} is not an SQLite3 bag file (bad magic bytes)")
         try:
-            self._db = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
+            self._db = sqlite3.connect(f"file:{path}?mode=ro", uri=True, check_same_thread=False)
             cols = {r[1] for r in self._db.execute("PRAGMA table_info(topics)")}
             qos_col = "offered_qos_profiles" if "offered_qos_profiles" in cols else "''"
             rows = self._db.execute(

@@ -8,9 +8,12 @@ repeats. `--clock` publishes the bag time on /clock for nodes with use_sim_time.
 from __future__ import annotations
 
 import argparse
+import itertools
+import queue
 import signal
 import struct
 import sys
+import threading
 import time
 from collections.abc import Iterator
 from typing import Any
@@ -131,8 +134,34 @@ class Player:
         return start, end
 
     def _messages(self) -> Iterator[BagMessage]:
+        """Bag messages read ahead by a thread, so chunk reads and decompression never delay
+        a publish; reader errors are re-raised here."""
         start, end = self._window()
-        return self.bag.messages(self.publishers.keys(), start, end)
+        q: queue.Queue[BagMessage | BaseException | None] = queue.Queue(maxsize=20000)
+
+        def read() -> None:
+            try:
+                for m in self.bag.messages(self.publishers.keys(), start, end):
+                    while not _stop:
+                        try:
+                            q.put(m, timeout=0.1)
+                            break
+                        except queue.Full:
+                            continue
+                    if _stop:
+                        return
+                q.put(None)
+            except BaseException as exc:  # noqa: BLE001 - handed to the playing thread
+                q.put(exc)
+
+        threading.Thread(target=read, name="bag-reader", daemon=True).start()
+        while True:
+            item = q.get()
+            if item is None:
+                return
+            if isinstance(item, BaseException):
+                raise item
+            yield item
 
     def _publish_clock(self, bag_ns: int) -> None:
         msg = self._clock_cls()
@@ -142,11 +171,14 @@ class Player:
     def play_once(self) -> None:
         rate = self.args.rate
         base, _ = self._window()
-        t0 = time.monotonic()
         clock_period = 1.0 / self.args.clock if self.clock_pub else 0.0
-        next_clock = t0
         pubs = self.publishers
-        for m in self._messages():
+        messages = self._messages()
+        first = next(messages, None)  # the first chunk is read before the clock starts
+        if first is None:
+            return
+        t0 = next_clock = time.monotonic()
+        for m in itertools.chain([first], messages):
             due = t0 + (m.log_time - base) / 1e9 / rate
             while self.clock_pub is not None and next_clock <= due:
                 if not sleep_until(next_clock):
