@@ -1,0 +1,408 @@
+"""`ros2 run wow_orin_policy policy_node --ros-args -p bundle:=DIR`: the deployed student.
+
+Reads /joint_states and /imu/data (sensor-data QoS) and /cmd_vel, builds o_t with the
+training code (`observation.from_messages`), runs student.pt every control period of the
+bundle, publishes /joint_commands (position targets, reliable). A Kalman filter fuses the
+student's velocity estimate with the IMU and publishes /odom (estimate) on every IMU
+sample. Runs on the robot: it imports the bundle contract, torch and ROS only.
+
+Modes: waiting (no sensors yet) -> ramping (current pose -> default pose over `ramp_time`)
+-> policy (or holding the default pose if `autostart` is false, until `~/enable`).
+Any fault -> damping, latched until `~/enable` true (which ramps again): stale sensors
+(older than `sensor_timeout`, at most one control period by default, so silence gives
+damping within two), NaN/inf in any input or in the student's output, a malformed
+message, tilt beyond `max_tilt`. Damping is published as the damping request the sim and
+hardware nodes understand (`damping_request`): names, EMPTY position, ZERO velocity. The
+reason goes to /diagnostics and the log.
+
+Timing: a timer on the node clock (so `use_sim_time` follows the sim's /clock), or with
+`lockstep:=true` (for the sim's lockstep mode) one step per sensor pair stamped at the next
+control tick, so each step sees exactly the state the command answers.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from enum import Enum
+
+import numpy as np
+import rclpy
+import torch
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float32MultiArray
+from std_srvs.srv import SetBool
+
+from wow_orin_policy import observation as obs_lib
+from wow_orin_policy.bundle import BundleError, load_bundle
+from wow_orin_policy.estimator import VelocityFilter
+from wow_orin_policy.networks import ACTION_DIM
+
+DIAG_PERIOD_S = 0.5
+
+
+class ParameterError(ValueError):
+    """A bad node parameter: one line, exit code 2."""
+
+
+class Mode(Enum):
+    WAITING = "waiting for sensors"
+    RAMPING = "ramping to the default pose"
+    HOLDING = "holding the default pose"
+    POLICY = "policy"
+    DAMPING = "damping"
+
+
+def damping_request(names: list[str]) -> JointState:
+    """The damped-safe-state command (sim_node and hw node): names, no position, zero velocity."""
+    m = JointState()
+    m.name = list(names)
+    m.velocity = [0.0] * len(names)
+    return m
+
+
+def _stamp_s(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def _finite(*xs: float) -> bool:
+    return all(math.isfinite(x) for x in xs)
+
+
+class PolicyNode(Node):
+    """The student on the SPEC §4 topics, with the safety state machine."""
+
+    def __init__(self) -> None:
+        super().__init__("policy_node")
+        self.p = self._read_parameters()
+        self.bundle = load_bundle(self.p["bundle"])
+        b = self.bundle
+        self.names = list(b.joint_names)
+        self.student = b.student
+        self.dt = b.control_dt
+        self.cfg = b.observation
+        self.filter = VelocityFilter(b.estimator["process_noise_acc"], b.estimator["measurement_noise_vel"],
+                                     b.estimator["initial_std"])
+        self.mode = Mode.WAITING
+        self.reason = ""
+        self.input_fault = ""
+        self.js: JointState | None = None
+        self.imu: Imu | None = None
+        self.rx_js = self.rx_imu = -math.inf
+        self.command = np.zeros(3)
+        self.last_action = np.zeros(ACTION_DIM)
+        self.t_enable = 0.0
+        self.ramp_from = b.default_pose.copy()
+        self.ramp_t0 = 0.0
+        self.enable_after_ramp = self.p["autostart"]
+        self.next_tick = -math.inf
+        self.t_last = 0.0  # time of the last control step (node clock, or sensor stamp in lockstep)
+        self.steps = 0
+        self.infer_ms = 0.0
+
+        sensor = qos_profile_sensor_data
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.pub_cmd = self.create_publisher(JointState, "/joint_commands", reliable)
+        self.pub_odom = self.create_publisher(Odometry, "/odom", reliable)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", reliable)
+        self.pub_obs = (self.create_publisher(Float32MultiArray, "~/observation",
+                                              QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+                        if self.p["publish_observation"] else None)
+        self.create_subscription(JointState, "/joint_states", self._guard(self._on_joint_states), sensor)
+        self.create_subscription(Imu, "/imu/data", self._guard(self._on_imu), sensor)
+        self.create_subscription(Twist, "/cmd_vel", self._guard(self._on_cmd_vel), 10)
+        self.create_service(SetBool, "~/enable", self._on_enable)
+        if not self.p["lockstep"]:
+            self.create_timer(self.dt, self._guard(self._on_timer))
+        self.create_timer(DIAG_PERIOD_S, self._guard(self._diagnostics), clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+        self.msg_odom = Odometry()
+        self.msg_odom.header.frame_id = "odom"
+        self.msg_odom.child_frame_id = "base_link"
+        self.get_logger().info(
+            f"policy: bundle {b.path} (design {b.thigh:.2f}/{b.shin:.2f} m, task {b.task}), control "
+            f"{1 / self.dt:g} Hz, {'lockstep' if self.p['lockstep'] else 'timer'}, ramp {self.p['ramp_time']:g} s, "
+            f"autostart {self.p['autostart']}")
+
+    # -- parameters -----------------------------------------------------------------------
+    def _param(self, name: str, default, kind: type, desc: str):
+        self.declare_parameter(name, default, ParameterDescriptor(description=desc, dynamic_typing=True))
+        v = self.get_parameter(name).value
+        if kind is float and isinstance(v, int) and not isinstance(v, bool):
+            v = float(v)
+        if not isinstance(v, kind) or (kind is float and (isinstance(v, bool) or not math.isfinite(v))):
+            raise ParameterError(f"parameter {name!r} must be {kind.__name__}, got {v!r}")
+        return v
+
+    def _read_parameters(self) -> dict:
+        p = {
+            "bundle": self._param("bundle", "", str, "design bundle directory (SPEC §6)"),
+            "ramp_time": self._param("ramp_time", 1.0, float, "current pose -> default pose, s"),
+            "autostart": self._param("autostart", True, bool, "enable the policy after the ramp"),
+            "sensor_timeout": self._param("sensor_timeout", 0.02, float,
+                                          "sensor silence before damping, s (<= one control period)"),
+            "max_tilt": self._param("max_tilt", 0.8, float, "tilt from upright before damping, rad"),
+            "publish_observation": self._param("publish_observation", False, bool, "debug: ~/observation"),
+            "lockstep": self._param("lockstep", False, bool, "step on sensor pairs at each control tick"),
+            "clamp_cmd_vel": self._param("clamp_cmd_vel", True, bool, "clamp /cmd_vel to the trained ranges"),
+        }
+        if not p["bundle"]:
+            raise ParameterError("parameter 'bundle' is required: a design bundle directory "
+                                 "(e.g. bundles/wow_orin_nominal, written by `serl bundle`)")
+        for k in ("ramp_time", "sensor_timeout", "max_tilt"):
+            if p[k] < 0 or (k != "ramp_time" and p[k] == 0):
+                raise ParameterError(f"parameter {k!r} must be {'>= 0' if k == 'ramp_time' else '> 0'}, got {p[k]}")
+        return p
+
+    # -- inputs -----------------------------------------------------------------------------
+    def _guard(self, fn):
+        """Callbacks never raise: an unexpected error damps the robot and is logged."""
+        def wrapped(*args):
+            try:
+                fn(*args)
+            except Exception as e:  # noqa: BLE001 - the node must stay up on any input
+                self.get_logger().error(f"{fn.__name__}: {type(e).__name__}: {e}", throttle_duration_sec=1.0)
+                self._damp(f"internal error in {fn.__name__}: {type(e).__name__}: {e}")
+        return wrapped
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_joint_states(self, msg: JointState) -> None:
+        try:
+            q, qd = obs_lib.joint_arrays(self.names, list(msg.name), msg.position, msg.velocity)
+        except (KeyError, ValueError) as e:
+            self.input_fault = f"bad /joint_states: {e}"
+            return
+        if not (np.isfinite(q).all() and np.isfinite(qd).all()):
+            self.input_fault = "NaN/inf in /joint_states"
+            return
+        self.js, self.rx_js = msg, self._now()
+        self._maybe_lockstep()
+
+    def _on_imu(self, msg: Imu) -> None:
+        o, w, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
+        if not _finite(o.w, o.x, o.y, o.z, w.x, w.y, w.z, a.x, a.y, a.z):
+            self.input_fault = "NaN/inf in /imu/data"
+            return
+        quat = np.array([o.w, o.x, o.y, o.z])
+        if abs(np.linalg.norm(quat) - 1.0) > 0.05:
+            self.input_fault = f"/imu/data orientation is not a unit quaternion (norm {np.linalg.norm(quat):.3f})"
+            return
+        self.imu, self.rx_imu = msg, self._now()
+        t = _stamp_s(msg.header.stamp)
+        self.filter.predict(t, quat, np.array([w.x, w.y, w.z]), np.array([a.x, a.y, a.z]))
+        self._publish_odom(msg, quat)
+        self._maybe_lockstep()
+
+    def _on_cmd_vel(self, msg: Twist) -> None:
+        c = np.array([msg.linear.x, msg.linear.y, msg.angular.z])
+        if not np.isfinite(c).all():
+            self.input_fault = "NaN/inf in /cmd_vel"
+            return
+        if self.p["clamp_cmd_vel"]:
+            for i, k in enumerate(("vx", "vy", "yaw_rate")):
+                if k in self.bundle.commands:
+                    c[i] = np.clip(c[i], *self.bundle.commands[k])
+        self.command = c
+
+    def _on_enable(self, req: SetBool.Request, res: SetBool.Response) -> SetBool.Response:
+        if not req.data:
+            self._damp("disabled via ~/enable")
+            res.success, res.message = True, "disabled: damping"
+            return res
+        if self.mode == Mode.POLICY:
+            res.success, res.message = True, "already running the policy"
+        elif self.mode == Mode.HOLDING:
+            self._start_policy(self.t_last)
+            res.success, res.message = True, "policy enabled"
+        else:
+            self.input_fault = ""
+            fault = self._fault(self._now())
+            if fault or self.js is None:
+                res.success, res.message = False, f"cannot enable: {fault or 'no sensor data yet'}"
+                return res
+            self.enable_after_ramp = True
+            self._start_ramp(self._now())
+            res.success, res.message = True, f"ramping to the default pose over {self.p['ramp_time']:g} s, then policy"
+        self._diagnostics()
+        return res
+
+    # -- control ----------------------------------------------------------------------------
+    def _maybe_lockstep(self) -> None:
+        """Lockstep: step once both sensors carry the same stamp at or past the next tick."""
+        if not self.p["lockstep"] or self.js is None or self.imu is None:
+            return
+        ts, ti = _stamp_s(self.js.header.stamp), _stamp_s(self.imu.header.stamp)
+        if abs(ts - ti) > 1e-6 or ts < self.next_tick - 1e-6:
+            return
+        self.next_tick = ts + self.dt
+        self._step(ts)
+
+    def _on_timer(self) -> None:
+        self._step(self._now())
+
+    def _fault(self, now: float) -> str:
+        if self.input_fault:
+            return self.input_fault
+        timeout = self.p["sensor_timeout"]
+        for topic, rx in (("/joint_states", self.rx_js), ("/imu/data", self.rx_imu)):
+            if now - rx > timeout + 1e-9:
+                age = "ever" if rx == -math.inf else f"{now - rx:.3f} s"
+                return f"stale {topic}: nothing for {age} (sensor_timeout {timeout:g} s)"
+        o = self.imu.orientation
+        gz = obs_lib.gravity_from_quat(np.array([[o.w, o.x, o.y, o.z]]))[0, 2]
+        tilt = math.acos(float(np.clip(-gz, -1.0, 1.0)))
+        if tilt > self.p["max_tilt"]:
+            return f"tilt {tilt:.2f} rad beyond max_tilt {self.p['max_tilt']:g} rad"
+        return ""
+
+    def _step(self, now: float) -> None:
+        self.t_last = now
+        if self.mode == Mode.DAMPING:
+            self.pub_cmd.publish(damping_request(self.names))
+            return
+        fault = self._fault(now)
+        if self.mode == Mode.WAITING:
+            if fault:
+                self.reason = fault
+                if self.input_fault:  # a bad message before the start: wait for good ones
+                    self.input_fault = ""
+                return
+            self._start_ramp(now)
+        elif fault:
+            self._damp(fault)
+            self.pub_cmd.publish(damping_request(self.names))
+            return
+        if self.mode == Mode.RAMPING:
+            T = self.p["ramp_time"]
+            alpha = 1.0 if T <= 0 else min(1.0, (now - self.ramp_t0) / T)
+            if alpha < 1.0:
+                self._publish_targets(self.ramp_from + alpha * (self.bundle.default_pose - self.ramp_from))
+                return
+            if self.enable_after_ramp:
+                self._start_policy(now)
+            else:
+                self._set_mode(Mode.HOLDING, "")
+        if self.mode == Mode.HOLDING:
+            self._publish_targets(self.bundle.default_pose)
+            return
+        self._policy_step(now)
+
+    def _policy_step(self, now: float) -> None:
+        phase = ((now - self.t_enable) / self.cfg.gait_period_s) % 1.0
+        b = self.bundle
+        o = obs_lib.from_messages(self.cfg, self.names, self.js, self.imu, self.command, b.default_pose,
+                                  self.last_action, phase)
+        w0 = time.perf_counter()
+        with torch.no_grad():
+            y = self.student(torch.from_numpy(o[None])).numpy()[0].astype(np.float64)
+        self.infer_ms = 1e3 * (time.perf_counter() - w0)
+        if not np.isfinite(y).all():
+            self._damp("NaN/inf in the student's output")
+            self.pub_cmd.publish(damping_request(self.names))
+            return
+        action = np.clip(y[:ACTION_DIM], -b.action_clip, b.action_clip)
+        self._publish_targets(b.targets(action))
+        self.last_action = action
+        self.filter.update(y[ACTION_DIM:])
+        self.steps += 1
+        if self.pub_obs is not None:
+            self.pub_obs.publish(Float32MultiArray(data=o.tolist()))
+
+    def _publish_targets(self, q: np.ndarray) -> None:
+        m = JointState()
+        m.header.stamp = self.get_clock().now().to_msg()
+        m.name = self.names
+        m.position = [float(x) for x in q]
+        m.velocity = [0.0] * len(q)
+        m.effort = [0.0] * len(q)
+        self.pub_cmd.publish(m)
+
+    # -- mode changes -----------------------------------------------------------------------
+    def _set_mode(self, mode: Mode, reason: str) -> None:
+        changed = mode != self.mode or reason != self.reason
+        self.mode, self.reason = mode, reason
+        if changed:
+            log = self.get_logger().warn if mode == Mode.DAMPING else self.get_logger().info
+            log(f"{mode.value}{': ' + reason if reason else ''}")
+            self._diagnostics()
+
+    def _start_ramp(self, now: float) -> None:
+        q, _ = obs_lib.joint_arrays(self.names, list(self.js.name), self.js.position, self.js.velocity)
+        self.ramp_from, self.ramp_t0 = q, now
+        self._set_mode(Mode.RAMPING, "")
+
+    def _start_policy(self, now: float) -> None:
+        self.student.reset()
+        self.last_action = np.zeros(ACTION_DIM)
+        self.t_enable = now
+        self._set_mode(Mode.POLICY, "")
+
+    def _damp(self, reason: str) -> None:
+        if self.mode != Mode.DAMPING:
+            self._set_mode(Mode.DAMPING, reason)
+
+    # -- outputs ----------------------------------------------------------------------------
+    def _publish_odom(self, imu: Imu, quat: np.ndarray) -> None:
+        od = self.msg_odom
+        od.header.stamp = imu.header.stamp
+        p, q = od.pose.pose.position, od.pose.pose.orientation
+        p.x, p.y, p.z = self.filter.position.tolist()
+        q.w, q.x, q.y, q.z = quat.tolist()
+        v = self.filter.velocity
+        lv = od.twist.twist.linear
+        lv.x, lv.y, lv.z = v.tolist()
+        w = imu.angular_velocity
+        an = od.twist.twist.angular
+        an.x, an.y, an.z = w.x, w.y, w.z
+        cov = np.zeros((6, 6))
+        cov[:3, :3] = self.filter.covariance
+        od.twist.covariance = cov.ravel().tolist()
+        self.pub_odom.publish(od)
+
+    def _diagnostics(self) -> None:
+        st = DiagnosticStatus(name="wow_orin_policy: policy", hardware_id="policy_node")
+        st.level = {Mode.DAMPING: DiagnosticStatus.ERROR, Mode.WAITING: DiagnosticStatus.WARN}.get(
+            self.mode, DiagnosticStatus.OK)
+        st.message = f"{self.mode.value}: {self.reason}" if self.reason else self.mode.value
+        values = {"mode": self.mode.name.lower(), "reason": self.reason, "policy_steps": str(self.steps),
+                  "inference_ms": f"{self.infer_ms:.3f}", "bundle": str(self.bundle.path)}
+        st.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        arr = DiagnosticArray(status=[st])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diag.publish(arr)
+
+
+def main(args: list[str] | None = None) -> int:
+    torch.set_num_threads(1)  # batch-1 inference: threads only add latency and memory
+    rclpy.init(args=args)
+    node: PolicyNode | None = None
+    code = 0
+    try:
+        node = PolicyNode()
+        rclpy.spin(node)
+    except (BundleError, ParameterError) as e:
+        print(f"policy_node: error: {e}", file=sys.stderr)
+        code = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
