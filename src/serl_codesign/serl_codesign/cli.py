@@ -34,6 +34,13 @@ def _evaluate(a: argparse.Namespace) -> int:
     return 0
 
 
+def _distill(a: argparse.Namespace) -> int:
+    from serl_codesign.distill import distill
+
+    print(json.dumps(distill(Path(a.run), a.design, a.iterations)))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="serl", description=__doc__)
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -51,6 +58,11 @@ def main(argv: list[str] | None = None) -> int:
     v = sub.add_parser("evaluate", help="tracking error, falls and COT of the teacher at the best design")
     v.add_argument("--run", required=True)
     v.set_defaults(func=_evaluate)
+    d = sub.add_parser("distill", help="phase 2: distil the teacher into the deployable GRU student")
+    d.add_argument("--run", required=True)
+    d.add_argument("--design", default="best", help="'best' or THIGH,SHIN")
+    d.add_argument("--iterations", type=int, default=None)
+    d.set_defaults(func=_distill)
     a = p.parse_args(argv)
     try:
         return a.func(a)

@@ -53,8 +53,9 @@ class SerlEnv:
         self.num_envs = cfg.num_envs
         self.device = "cpu"
         n = self.num_envs
+        # First push half an interval in, so that short chunks of PPO iterations see pushes too.
         push = PushConfig(interval_s=task.push_interval_s, max_velocity_mps=task.push_max_velocity_mps,
-                          shared=True)
+                          shared=True, first_s=task.push_interval_s / 2)
         self.engine = BatchedEngine(
             self._expand(designs),
             EngineConfig(physics_dt=cfg.physics_dt, control_dt=cfg.control_dt, n_threads=cfg.n_threads,

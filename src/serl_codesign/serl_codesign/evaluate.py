@@ -27,6 +27,7 @@ class RolloutStats:
     mean_vx: np.ndarray  # (N,) mean forward velocity while upright
     mean_power: np.ndarray  # (N,) mean sum |tau qd| while upright, W
     distance: np.ndarray  # (N,) x travelled while upright
+    velocity_rmse: float | None = None  # of a student's velocity estimate, m/s
 
 
 def rollout(env: SerlEnv, policy, steps: int, settle_steps: int = 50) -> RolloutStats:
@@ -39,9 +40,20 @@ def rollout(env: SerlEnv, policy, steps: int, settle_steps: int = 50) -> Rollout
     err, vx, power, count = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
     x0 = env.engine.read().base_pos[:, 0].copy()
     x_last = x0.copy()
+    est_sq, est_n = 0.0, 0
+    if hasattr(policy, "reset"):
+        policy.reset()
     with torch.inference_mode():
         for t in range(steps):
-            obs, rew, dones, _ = env.step(policy(obs))
+            action = policy(obs)
+            v_hat = getattr(policy, "velocity_estimate", None)
+            if v_hat is not None:  # both scaled like the privileged velocity
+                d = (v_hat - obs["privileged"][:, :3]).numpy()[alive] / 2.0
+                est_sq += float((d**2).sum())
+                est_n += d.size
+            obs, rew, dones, _ = env.step(action)
+            if hasattr(policy, "reset"):
+                policy.reset(dones)
             r = env.engine.read()
             reward += rew.numpy() * alive
             fell_now = env.terminated & alive
@@ -55,7 +67,8 @@ def rollout(env: SerlEnv, policy, steps: int, settle_steps: int = 50) -> Rollout
             x_last[alive] = r.base_pos[alive, 0]
             del fell_now
     c = np.maximum(count, 1)
-    return RolloutStats(reward, ~alive, err / c, vx / c, power / c, x_last - x0)
+    rmse = float(np.sqrt(est_sq / est_n)) if est_n else None
+    return RolloutStats(reward, ~alive, err / c, vx / c, power / c, x_last - x0, rmse)
 
 
 def robot_mass(env: SerlEnv) -> np.ndarray:

@@ -57,6 +57,7 @@ def evolve(task: str, preset: Preset, seed: int, out: Path, resume: bool = False
     (out / "run_config.json").write_text(json.dumps(run_config, indent=2))
 
     designs = ga.initial_population()
+    torch.manual_seed(seed)  # the networks' initial weights
     env = make_env(preset, task, designs, seed=seed)
     runner = make_runner(env, train_cfg, log_dir=str(out / "tensorboard"))
     history: list[dict] = []

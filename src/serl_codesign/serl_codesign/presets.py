@@ -30,7 +30,8 @@ class Preset:
 
 PRESETS = {
     "paper": Preset("paper", 250, 16, 500, 10, 100, 96, (512, 256, 128), 5, 4, 1e-4),
-    "cpu": Preset("cpu", 32, 16, 360, 10, 24, 24, (256, 128, 64), 4, 4, 1e-4),
+    # cpu: 10 iterations x 48 steps = 9.6 s per evolution iteration (pushes at 2.5 s, 7.5 s).
+    "cpu": Preset("cpu", 32, 16, 200, 10, 20, 48, (256, 128, 64), 4, 4, 1e-4),
     "smoke": Preset("smoke", 8, 2, 4, 2, 3, 16, (64, 64), 2, 2, 0.0),
 }
 

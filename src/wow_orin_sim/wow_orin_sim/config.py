@@ -39,10 +39,13 @@ class PushConfig:
     interval_s: float = 0.0
     max_velocity_mps: float = 0.5  # xy kick, uniform in [-max, max] per axis
     shared: bool = True
+    first_s: float | None = None  # time of the first push; None = interval_s
 
     def __post_init__(self) -> None:
         if self.interval_s < 0 or self.max_velocity_mps < 0:
             raise ValueError("push interval_s and max_velocity_mps must be >= 0")
+        if self.first_s is not None and self.first_s < 0:
+            raise ValueError("push first_s must be >= 0")
 
 
 @dataclass(frozen=True)

@@ -306,7 +306,8 @@ class BatchedEngine:
         if p.interval_s <= 0:
             return
         every = max(1, round(p.interval_s / self.control_dt))
-        if self.step_count % every != 0:
+        first = every if p.first_s is None else round(p.first_s / self.control_dt)
+        if self.step_count < first or (self.step_count - first) % every != 0:
             return
         if p.shared:
             v = np.broadcast_to(self._push_rng.uniform(-1, 1, 2) * p.max_velocity_mps, (self.n, 2))

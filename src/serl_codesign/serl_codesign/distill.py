@@ -1,0 +1,147 @@
+"""`serl distill`: phase 2. With the design fixed, online distillation (the student acts,
+the teacher labels) into the deployable GRU student, with a velocity estimator trained
+alongside on the true base velocity. Domain randomisation and pushes stay on."""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from rsl_rl.algorithms import Distillation
+from rsl_rl.runners import DistillationRunner
+from torch import nn
+from tqdm import tqdm
+
+from serl_codesign.env import PRIVILEGED_VEL_DIM, SerlEnv
+from serl_codesign.evaluate import rollout
+from serl_codesign.evolve import peak_rss_mb
+from serl_codesign.training import load_run_config, make_env, preset_of
+
+VELOCITY_SCALE = 2.0  # privileged obs hold v × 2 (env.get_observations)
+
+
+class EstimatorDistillation(Distillation):
+    """rsl_rl Distillation plus the estimator loss ||v̂ - v||² on the privileged velocity."""
+
+    def __init__(self, *args, estimator_coef: float = 1.0, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.estimator_coef = estimator_coef
+
+    def update(self) -> dict[str, float]:
+        self.num_updates += 1
+        behavior_sum, estimator_sum, loss, cnt = 0.0, 0.0, 0, 0
+        for _ in range(self.num_learning_epochs):
+            self.student.reset(hidden_state=self.last_hidden_states[0])
+            self.teacher.reset(hidden_state=self.last_hidden_states[1])
+            self.student.detach_hidden_state()
+            for batch in self.storage.generator():
+                actions = self.student(batch.observations)
+                behavior = self.loss_fn(actions, batch.privileged_actions)
+                v_true = batch.observations["privileged"][..., :PRIVILEGED_VEL_DIM]
+                estimator = nn.functional.mse_loss(self._raw_student.velocity_estimate, v_true)
+                loss = loss + behavior + self.estimator_coef * estimator
+                behavior_sum += behavior.item()
+                estimator_sum += estimator.item()
+                cnt += 1
+                if cnt % self.gradient_length == 0:
+                    self.optimizer.zero_grad()
+                    loss.backward()
+                    if self.max_grad_norm:
+                        nn.utils.clip_grad_norm_(self.student.parameters(), self.max_grad_norm)
+                    self.optimizer.step()
+                    self.student.detach_hidden_state()
+                    loss = 0
+                self.student.reset(batch.dones.view(-1))
+                self.teacher.reset(batch.dones.view(-1))
+                self.student.detach_hidden_state(batch.dones.view(-1))
+        self.last_hidden_states = (self.student.get_hidden_state(), self.teacher.get_hidden_state())
+        self.student.detach_hidden_state()
+        self.storage.clear()
+        return {"behavior": behavior_sum / cnt, "estimator": estimator_sum / cnt}
+
+
+def distill_cfg(teacher_actor_cfg: dict, steps_per_env: int = 24) -> dict:
+    return {
+        "num_steps_per_env": steps_per_env,
+        "save_interval": 10**9,
+        "obs_groups": {"student": ["policy"], "teacher": ["policy", "privileged"]},
+        "algorithm": {"class_name": "serl_codesign.distill:EstimatorDistillation", "num_learning_epochs": 1,
+                      "gradient_length": steps_per_env, "learning_rate": 1e-3, "max_grad_norm": 1.0,
+                      "loss_type": "mse", "estimator_coef": 1.0},
+        "student": {"class_name": "serl_codesign.student:StudentModel", "hidden_dims": [128, 64],
+                    "activation": "elu", "obs_normalization": False, "rnn_type": "gru", "rnn_hidden_dim": 64,
+                    "rnn_num_layers": 1, "estimator_dims": [64, 32],
+                    "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": 0.1,
+                                         "std_type": "scalar", "learn_std": False}},
+        "teacher": copy.deepcopy(teacher_actor_cfg),
+    }
+
+
+def parse_design(run_dir: Path, design: str) -> tuple[float, float]:
+    if design == "best":
+        b = json.loads((run_dir / "best_design.json").read_text())
+        return float(b["thigh_m"]), float(b["shin_m"])
+    try:
+        t, s = (float(x) for x in design.split(","))
+    except ValueError:
+        raise ValueError(f"--design must be 'best' or 'THIGH,SHIN' in metres, got {design!r}") from None
+    return t, s
+
+
+def student_stats(env: SerlEnv, policy, speed: float, seed: int) -> dict:
+    """Tracking error and falls at one commanded speed; estimator RMSE when available."""
+    env.seed(seed)
+    env.fix_command(np.array([speed, 0.0, 0.0]))
+    st = rollout(env, policy, env.max_episode_length)
+    up = ~st.fell
+    return {"tracking_error_mps": float(st.vel_error[up].mean()) if up.any() else None,
+            "fall_rate": float(st.fell.mean()), "velocity_rmse_mps": st.velocity_rmse}
+
+
+def distill(run_dir: Path, design: str = "best", iterations: int | None = None, num_envs: int = 512,
+            seed: int = 0, out_dir: Path | None = None) -> dict:
+    run_dir = Path(run_dir)
+    out_dir = Path(out_dir or run_dir / "distill")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    preset, task, _ = preset_of(run_dir)
+    rc = load_run_config(run_dir)
+    t, s = parse_design(run_dir, design)
+    torch.manual_seed(seed)
+    torch.set_num_threads(preset.torch_threads)
+    env = make_env(preset, task, np.array([[t, s]]), seed=seed, envs_per_individual=num_envs)
+    cfg = distill_cfg(rc["train_cfg"]["actor"], preset.steps_per_env)
+    with open(os.devnull, "w") as devnull, contextlib.redirect_stdout(devnull):
+        runner = DistillationRunner(env, copy.deepcopy(cfg), log_dir=str(out_dir / "tensorboard"), device="cpu")
+        runner.load(str(run_dir / "teacher.pt"))
+    n_it = iterations or {"smoke": 3, "cpu": 250, "paper": 2000}[preset.name]
+    t0 = time.time()
+    log = (out_dir / "rsl_rl.log").open("w")
+    chunk = 10
+    with tqdm(total=n_it, desc="distill", unit="it", file=sys.stderr, dynamic_ncols=True) as bar:
+        done = 0
+        while done < n_it:
+            k = min(chunk, n_it - done)
+            with contextlib.redirect_stdout(log):
+                runner.learn(k)
+            runner.current_learning_iteration += 1
+            done += k
+            bar.update(k)
+    wall = time.time() - t0
+    student = runner.alg.get_policy()
+    teacher = runner.alg.teacher
+    student.eval()
+    eval_env = make_env(preset, task, np.array([[t, s]]), seed=seed + 1, envs_per_individual=64)
+    res = {"design": [t, s], "iterations": n_it, "wall_time_s": round(wall, 1),
+           "env_steps": n_it * num_envs * preset.steps_per_env, "peak_rss_mb": round(peak_rss_mb(), 1),
+           "student": student_stats(eval_env, student, 0.5, 4242),
+           "teacher": student_stats(eval_env, teacher, 0.5, 4242)}
+    torch.save({"student_state_dict": student.state_dict(), "cfg": cfg, "design": [t, s]}, out_dir / "student.pt")
+    (out_dir / "distill_metrics.json").write_text(json.dumps(res, indent=2))
+    return res

@@ -1,0 +1,64 @@
+"""The SERL environment: observation groups, fair rules, resets, rewards."""
+
+import numpy as np
+import pytest
+import torch
+from serl_codesign.env import EnvConfig, SerlEnv
+from serl_codesign.tasks import make_task
+from wow_orin_policy.observation import OBS_DIM
+
+
+@pytest.fixture(scope="module")
+def env():
+    designs = np.array([[0.25, 0.30], [0.31, 0.36], [0.38, 0.22], [0.40, 0.40]])
+    return SerlEnv(EnvConfig(num_envs=8, envs_per_individual=2, n_threads=1), make_task("locomotion"), designs)
+
+
+def test_observation_groups(env):
+    obs = env.get_observations()
+    assert obs["policy"].shape == (8, OBS_DIM) and obs["policy"].dtype == torch.float32
+    assert obs["privileged"].shape[0] == 8 and obs["critic"].shape[0] == 8
+    # the design is the last two privileged values, constant per individual
+    feats = obs["privileged"][:, -2:].numpy()
+    np.testing.assert_allclose(feats[0], feats[1])
+    np.testing.assert_allclose(feats[2 * 3], (np.array([0.40, 0.40]) - 0.3) / 0.1, atol=1e-6)
+
+
+def test_fair_rules_share_command_stream(env):
+    env.reset_all()
+    for _ in range(3):
+        env._resample_commands()
+        c = env.command.reshape(4, 2, 3)  # individuals x replicas
+        assert (c == c[0:1]).all(), "every individual sees the same command for the same replica"
+
+
+def test_step_contract_and_episode_logs(env):
+    env.reset_all()
+    rewards = []
+    saw_episode = False
+    for _ in range(150):
+        obs, rew, dones, extras = env.step(torch.full((8, 9), 3.0))  # flailing falls over
+        assert rew.shape == (8,) and dones.shape == (8,) and extras["time_outs"].shape == (8,)
+        assert torch.isfinite(obs["policy"]).all()
+        rewards.append(rew)
+        if "episode" in extras:
+            saw_episode = True
+            assert "rew_tracking_lin_vel" in extras["episode"] and "fall_rate" in extras["episode"]
+    assert saw_episode, "falls must end episodes and report per-term episode sums"
+    assert (torch.stack(rewards) >= 0).all(), "negative totals are clipped to zero"
+
+
+def test_rewards_accumulate_per_individual(env):
+    env.reset_all()
+    env.begin_fitness()
+    for _ in range(10):
+        env.step(torch.zeros(8, 9))
+    r = env.individual_rewards()
+    assert r.shape == (4,) and (r > 0).all()
+
+
+def test_unknown_reward_term_is_rejected():
+    from serl_codesign.tasks.base import TaskConfig
+
+    with pytest.raises(ValueError, match="unknown reward terms"):
+        TaskConfig(name="x", weights={"no_such_term": 1.0})

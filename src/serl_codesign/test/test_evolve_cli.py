@@ -1,0 +1,76 @@
+"""`serl evolve` end to end (smoke preset): outputs, and kill -9 + --resume = uninterrupted."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[3]
+SERL = ROOT / "install" / "serl_codesign" / "lib" / "serl_codesign" / "serl"
+
+
+def _serl(*args: str, **kw) -> subprocess.Popen:
+    if not SERL.exists():
+        pytest.fail(f"{SERL} missing: run scripts/setup.sh")
+    env = dict(os.environ, OMP_WAIT_POLICY="PASSIVE")
+    return subprocess.Popen([sys.executable, str(SERL), *args], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, **kw)
+
+
+def _history(d: Path) -> list[dict]:
+    with (d / "history.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    for r in rows:
+        r.pop("wall_time_s")  # the only column that may differ
+    return rows
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("serl") / "run"
+    p = _serl("evolve", "--task", "locomotion", "--preset", "smoke", "--seed", "0", "--out", str(out))
+    stdout, stderr = p.communicate(timeout=600)
+    assert p.returncode == 0, stderr
+    assert json.loads(stdout.strip().splitlines()[-1])["thigh_m"] >= 0.2
+    return out
+
+
+def test_outputs(uninterrupted: Path):
+    for f in ("history.csv", "best_design.json", "teacher.pt", "run_config.json", "reward_fitness.png",
+              "lengths.png", "population.png"):
+        assert (uninterrupted / f).exists(), f
+    best = json.loads((uninterrupted / "best_design.json").read_text())
+    assert 0.2 <= best["thigh_m"] <= 0.4 and 0.2 <= best["shin_m"] <= 0.4 and best["fitness"] > 0
+    rows = _history(uninterrupted)
+    assert [r["phase"] for r in rows] == ["warmup"] * 2 + ["evolution"] * 3
+    assert len(json.loads(rows[-1]["designs"])) == 8
+
+
+def test_kill_and_resume_gives_the_same_history(uninterrupted: Path, tmp_path: Path):
+    out = tmp_path / "run"
+    p = _serl("evolve", "--task", "locomotion", "--preset", "smoke", "--seed", "0", "--out", str(out))
+    deadline = time.time() + 300
+    while time.time() < deadline:
+        if (out / "history.csv").exists() and len(_history(out)) >= 3:
+            break
+        time.sleep(0.05)
+    p.send_signal(signal.SIGKILL)
+    p.communicate()
+    killed_at = len(_history(out))
+    assert 3 <= killed_at < 5, "kill it mid-way"
+    p = _serl("evolve", "--task", "locomotion", "--preset", "smoke", "--seed", "0", "--out", str(out), "--resume")
+    _, stderr = p.communicate(timeout=600)
+    assert p.returncode == 0, stderr
+    assert _history(out) == _history(uninterrupted)
+
+
+def test_bad_arguments_exit_2(tmp_path: Path):
+    p = _serl("sweep", "--run", str(tmp_path / "nothing"))
+    _, stderr = p.communicate(timeout=120)
+    assert p.returncode == 2 and "run_config.json" in stderr and "Traceback" not in stderr
