@@ -41,17 +41,12 @@ def mixed_designs(n: int, seed: int = 0) -> np.ndarray:
     return np.random.default_rng(seed).choice(grid, size=(n, 2))
 
 
-def _rate(fn, min_time: float) -> tuple[float, float]:
-    """Calls of fn per wall second and per process-CPU second over >= min_time seconds.
-    CPU time is the steadier figure when other jobs share the cores."""
-    fn()
-    n, t0, c0 = 0, time.perf_counter(), time.process_time()
-    while True:
+def _batch(fn, m: int) -> tuple[float, float]:
+    """Wall and process-CPU seconds of m calls of fn."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    for _ in range(m):
         fn()
-        n += 1
-        dt = time.perf_counter() - t0
-        if dt >= min_time:
-            return n / dt, n / max(time.process_time() - c0, 1e-9)
+    return time.perf_counter() - t0, time.process_time() - c0
 
 
 def engine_vs_bound(n: int, rounds: int, min_time: float) -> dict:
@@ -75,17 +70,26 @@ def engine_vs_bound(n: int, rounds: int, min_time: float) -> dict:
         eng.step(targets)
         eng.read()
 
-    b = np.zeros((rounds, 2))
-    e = np.zeros((rounds, 2))
-    for r in range(rounds):
+    # Interleaved short batches (~20 ms): bound, engine, bound, ... The fastest batch of
+    # each is the one least disturbed by the other jobs on this shared machine.
+    m = max(1, round(0.02 / _batch(bound, 3)[0] * 3))
+    b = np.array([_batch(bound, m) for _ in range(2)])  # warm-up
+    b, e = [], []
+    t_end = time.perf_counter() + rounds * min_time
+    while time.perf_counter() < t_end or len(b) < 5:
         state[:] = eng.get_state()  # the bound follows the engine's own trajectory
-        b[r] = _rate(bound, min_time)
-        e[r] = _rate(engine, min_time)
+        b.append(_batch(bound, m))
+        e.append(_batch(engine, m))
     eng.close()
-    best_b, best_e = b.max(axis=0) * n, e.max(axis=0) * n  # robot control steps per second
+    b, e = np.array(b), np.array(e)
+    best_b = m * n / b.min(axis=0)  # robot control steps per second
+    best_e = m * n / e.min(axis=0)
+    paired = float(np.median(b[:, 0] / e[:, 0]))  # neighbours share the machine's load
     return {"n_robots": n, "steps_per_s": round(best_e[0], 1), "bound_steps_per_s": round(best_b[0], 1),
             "ratio": round(best_e[0] / best_b[0], 4), "ratio_cpu_time": round(best_e[1] / best_b[1], 4),
-            "threads": eng.n_threads, "substeps": k}
+            "ratio_paired_median": round(paired, 4),
+            "threads": eng.n_threads, "substeps": k,
+            "batches": len(b), "calls_per_batch": m}
 
 
 def node_rtf(rtf: float, window_s: float, warmup_s: float) -> float:
@@ -141,7 +145,7 @@ def node_rtf(rtf: float, window_s: float, warmup_s: float) -> float:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--rounds", type=int, default=12, help="interleaved rounds, best kept")
+    p.add_argument("--rounds", type=int, default=12, help="measurement length in units of --min-time")
     p.add_argument("--min-time", type=float, default=0.25, help="seconds per measurement")
     p.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 256])
     p.add_argument("--no-node", action="store_true", help="skip the sim_node measurements")
