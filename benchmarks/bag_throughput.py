@@ -114,6 +114,8 @@ def run(rate: float, seconds: float, qos: str) -> dict:
         "record_msg_per_s": round(recorded / p["publish_s"]),
         "zero_drops": dropped == 0,
         "bag_bytes": size,
+        "load_avg_1min": round(os.getloadavg()[0], 2),
+        "cpus": os.cpu_count(),
         "recorder_summary": out.strip().splitlines()[0] if out.strip() else "",
     }
 

@@ -122,12 +122,14 @@ class BagWriter:
               sequence: int = 0) -> None:
         """Append one message to the open chunk; closes the chunk when it is big enough."""
         t = self._state.topics[topic]
-        self._mcap.add_message(channel_id=t.channel_id, log_time=log_time, data=data,
-                               publish_time=publish_time, sequence=sequence & 0xFFFFFFFF)
+        self._mcap.add_message(t.channel_id, log_time, data, publish_time,
+                               sequence & 0xFFFFFFFF)
         t.pending += 1
         s = self._state
-        s.pending_start = log_time if s.pending_start is None else min(s.pending_start, log_time)
-        s.pending_end = max(s.pending_end, log_time)
+        if s.pending_start is None or log_time < s.pending_start:
+            s.pending_start = log_time
+        if log_time > s.pending_end:
+            s.pending_end = log_time
         self._pending_bytes += len(data) + _MESSAGE_OVERHEAD
         if self._pending_bytes >= self._chunk_bytes:
             self.flush()
