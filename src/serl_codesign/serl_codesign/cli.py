@@ -41,6 +41,13 @@ def _distill(a: argparse.Namespace) -> int:
     return 0
 
 
+def _bundle(a: argparse.Namespace) -> int:
+    from serl_codesign.bundle import make_bundle
+
+    print(json.dumps(make_bundle(Path(a.run), Path(a.out))))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="serl", description=__doc__)
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -63,6 +70,10 @@ def main(argv: list[str] | None = None) -> int:
     d.add_argument("--design", default="best", help="'best' or THIGH,SHIN")
     d.add_argument("--iterations", type=int, default=None)
     d.set_defaults(func=_distill)
+    b = sub.add_parser("bundle", help="write the design bundle (SPEC §6) for the runtime nodes")
+    b.add_argument("--run", required=True)
+    b.add_argument("--out", required=True)
+    b.set_defaults(func=_bundle)
     a = p.parse_args(argv)
     try:
         return a.func(a)
