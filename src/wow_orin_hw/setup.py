@@ -1,0 +1,23 @@
+from setuptools import find_packages, setup
+
+package_name = "wow_orin_hw"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    package_data={package_name: ["buses.yaml"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
+        (f"share/{package_name}", ["package.xml", "README.md"]),
+        (f"share/{package_name}/config", [f"{package_name}/buses.yaml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    entry_points={
+        "console_scripts": [
+            "hw_node = wow_orin_hw.hw_node:main",
+            "a1_emulator = wow_orin_hw.emulator:main",
+        ],
+    },
+)

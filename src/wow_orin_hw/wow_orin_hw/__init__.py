@@ -1,0 +1,1 @@
+"""Unitree A1 driver for Wow Orin: protocol, transports, transmissions, safety, hw node."""

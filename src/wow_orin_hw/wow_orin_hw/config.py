@@ -1,0 +1,245 @@
+"""The typed bus map: which transport, port or channel, motor ids and joints.
+
+One YAML file describes the wiring; this module is the only place that parses it, so
+every error names the file and the field. Joints, ratios and limits are not in the YAML:
+they come from `wow_orin_description` and the YAML only says which joint a motor drives,
+its direction sign and its zero offset (motor output rad at joint zero).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+from wow_orin_description.robot import RobotSpec
+
+from wow_orin_description import load_robot
+from wow_orin_hw.a1_protocol import MOTOR_IDS
+
+TRANSPORTS = ("serial", "can")
+DEFAULT_BAUD = 4_800_000
+MAX_MOTORS_PER_BUS = 3
+DEFAULT_BUS_MAP = Path(__file__).with_name("buses.yaml")
+
+
+class ConfigError(ValueError):
+    """A bus map that cannot be used; the message names the file and the field."""
+
+
+@dataclass(frozen=True)
+class MotorConfig:
+    id: int
+    joint: str
+    direction: int = 1
+    offset: float = 0.0  # motor output angle (rad) when the joint is at zero
+
+
+@dataclass(frozen=True)
+class BusConfig:
+    name: str
+    transport: str
+    motors: tuple[MotorConfig, ...]
+    port: str = ""  # serial
+    baudrate: int = DEFAULT_BAUD  # serial
+    interface: str = "socketcan"  # can: any python-can interface (socketcan, virtual, ...)
+    channel: str = ""  # can
+    fd: bool = False  # can: CAN-FD framing (1 frame out, 2 back) vs classic (5 out, 12 back)
+    tx_id: int = 0x140  # can: host -> bridge arbitration id
+    rx_id: int = 0x141  # can: bridge -> host arbitration id
+    reply_timeout_s: float = 0.002
+    retries: int = 1  # extra attempts after a failed exchange, within the same cycle
+
+    @property
+    def key(self) -> str:
+        return self.name
+
+
+@dataclass(frozen=True)
+class BusMap:
+    buses: tuple[BusConfig, ...]
+    source: str = "<dict>"
+    extra: dict[str, Any] = field(default_factory=dict, compare=False)
+
+    def motors(self) -> list[tuple[BusConfig, MotorConfig]]:
+        return [(b, m) for b in self.buses for m in b.motors]
+
+    def with_offsets(self, offsets: dict[str, float]) -> BusMap:
+        """A copy with the zero offsets of the named joints replaced (calibration)."""
+        buses = tuple(
+            dataclasses.replace(b, motors=tuple(
+                dataclasses.replace(m, offset=float(offsets.get(m.joint, m.offset)))
+                for m in b.motors))
+            for b in self.buses)
+        return dataclasses.replace(self, buses=buses)
+
+    def with_ports(self, ports: dict[str, str]) -> BusMap:
+        """A copy with serial ports replaced per bus name (the emulator's ptys)."""
+        buses = tuple(dataclasses.replace(b, port=ports.get(b.name, b.port)) for b in self.buses)
+        return dataclasses.replace(self, buses=buses)
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = dict(self.extra)
+        out["buses"] = [
+            {**{k: v for k, v in dataclasses.asdict(b).items() if k != "motors"},
+             "motors": [dataclasses.asdict(m) for m in b.motors]}
+            for b in self.buses]
+        return out
+
+    def dump(self, path: str | Path) -> None:
+        Path(path).write_text(yaml.safe_dump(self.to_dict(), sort_keys=False))
+
+
+def _err(source: str, where: str, msg: str) -> ConfigError:
+    return ConfigError(f"{source}: {where}: {msg}")
+
+
+def _get(d: dict, key: str, kind: type, default: Any, source: str, where: str) -> Any:
+    if key not in d:
+        if default is _REQUIRED:
+            raise _err(source, where, f"missing field {key!r}")
+        return default
+    v = d[key]
+    if kind is float and isinstance(v, int | float) and not isinstance(v, bool):
+        if not math.isfinite(v):
+            raise _err(source, f"{where}.{key}", f"must be finite, got {v!r}")
+        return float(v)
+    if kind is int and isinstance(v, int) and not isinstance(v, bool):
+        return v
+    if kind is bool and isinstance(v, bool):
+        return v
+    if kind is str and isinstance(v, str):
+        return v
+    raise _err(source, f"{where}.{key}", f"expected {kind.__name__}, got {v!r}")
+
+
+_REQUIRED = object()
+_BUS_KEYS = {f.name for f in dataclasses.fields(BusConfig)}
+_MOTOR_KEYS = {f.name for f in dataclasses.fields(MotorConfig)}
+
+
+def parse_bus_map(raw: Any, source: str = "<dict>", spec: RobotSpec | None = None) -> BusMap:
+    """Validate a bus map mapping against the joint table; raise ConfigError if unusable."""
+    spec = spec or load_robot()
+    if not isinstance(raw, dict) or not isinstance(raw.get("buses"), list) or not raw["buses"]:
+        raise _err(source, "buses", "expected a non-empty list of buses")
+    buses: list[BusConfig] = []
+    seen_joints: dict[str, str] = {}
+    names: set[str] = set()
+    for i, b in enumerate(raw["buses"]):
+        where = f"buses[{i}]"
+        if not isinstance(b, dict):
+            raise _err(source, where, "expected a mapping")
+        unknown = set(b) - _BUS_KEYS
+        if unknown:
+            raise _err(source, where, f"unknown field(s) {sorted(unknown)}")
+        name = _get(b, "name", str, _REQUIRED, source, where)
+        where = f"buses[{i}] ({name})"
+        if name in names:
+            raise _err(source, where, "duplicate bus name")
+        names.add(name)
+        transport = _get(b, "transport", str, _REQUIRED, source, where)
+        if transport not in TRANSPORTS:
+            raise _err(source, f"{where}.transport", f"{transport!r} not one of {TRANSPORTS}")
+        kw: dict[str, Any] = {
+            "port": _get(b, "port", str, "", source, where),
+            "baudrate": _get(b, "baudrate", int, DEFAULT_BAUD, source, where),
+            "interface": _get(b, "interface", str, "socketcan", source, where),
+            "channel": _get(b, "channel", str, "", source, where),
+            "fd": _get(b, "fd", bool, False, source, where),
+            "tx_id": _get(b, "tx_id", int, 0x140, source, where),
+            "rx_id": _get(b, "rx_id", int, 0x141, source, where),
+            "reply_timeout_s": _get(b, "reply_timeout_s", float, 0.002, source, where),
+            "retries": _get(b, "retries", int, 1, source, where),
+        }
+        if transport == "serial" and not kw["port"]:
+            raise _err(source, f"{where}.port", "a serial bus needs a port")
+        if transport == "can" and not kw["channel"]:
+            raise _err(source, f"{where}.channel", "a CAN bus needs a channel")
+        for k in ("tx_id", "rx_id"):
+            if not 0 <= kw[k] <= 0x7FF:
+                raise _err(source, f"{where}.{k}", f"11-bit CAN id expected, got {kw[k]:#x}")
+        if kw["tx_id"] == kw["rx_id"]:
+            raise _err(source, where, "tx_id and rx_id must differ")
+        if not 0 < kw["reply_timeout_s"] <= 1.0:
+            raise _err(source, f"{where}.reply_timeout_s", "must be in (0, 1] s")
+        if not 0 <= kw["retries"] <= 5:
+            raise _err(source, f"{where}.retries", "must be in 0..5")
+        if kw["baudrate"] <= 0:
+            raise _err(source, f"{where}.baudrate", "must be positive")
+        motors_raw = b.get("motors")
+        if not isinstance(motors_raw, list) or not motors_raw:
+            raise _err(source, f"{where}.motors", "expected a non-empty list")
+        if len(motors_raw) > MAX_MOTORS_PER_BUS:
+            raise _err(source, f"{where}.motors",
+                       f"{len(motors_raw)} motors; an A1 bus carries at most 3")
+        motors: list[MotorConfig] = []
+        for j, m in enumerate(motors_raw):
+            mw = f"{where}.motors[{j}]"
+            if not isinstance(m, dict):
+                raise _err(source, mw, "expected a mapping")
+            unknown = set(m) - _MOTOR_KEYS
+            if unknown:
+                raise _err(source, mw, f"unknown field(s) {sorted(unknown)}")
+            mc = MotorConfig(
+                id=_get(m, "id", int, _REQUIRED, source, mw),
+                joint=_get(m, "joint", str, _REQUIRED, source, mw),
+                direction=_get(m, "direction", int, 1, source, mw),
+                offset=_get(m, "offset", float, 0.0, source, mw),
+            )
+            if mc.id not in MOTOR_IDS:
+                raise _err(source, f"{mw}.id", f"{mc.id} not one of {MOTOR_IDS}")
+            if any(o.id == mc.id for o in motors):
+                raise _err(source, f"{mw}.id", f"duplicate motor id {mc.id} on this bus")
+            if mc.joint not in spec.joint_names:
+                raise _err(source, f"{mw}.joint",
+                           f"{mc.joint!r} is not an actuated joint {spec.joint_names}")
+            if mc.joint in seen_joints:
+                raise _err(source, f"{mw}.joint",
+                           f"{mc.joint} already mapped on {seen_joints[mc.joint]}")
+            if mc.direction not in (1, -1):
+                raise _err(source, f"{mw}.direction", f"must be 1 or -1, got {mc.direction}")
+            seen_joints[mc.joint] = name
+            motors.append(mc)
+        buses.append(BusConfig(name=name, transport=transport, motors=tuple(motors), **kw))
+    missing = [j for j in spec.joint_names if j not in seen_joints]
+    if missing:
+        raise _err(source, "buses", f"joints without a motor: {missing}")
+    extra = {k: v for k, v in raw.items() if k != "buses"}
+    return BusMap(buses=tuple(buses), source=source, extra=extra)
+
+
+def load_bus_map(path: str | Path | None = None, spec: RobotSpec | None = None) -> BusMap:
+    """Read and validate a bus map file (default: the one shipped with the package)."""
+    p = Path(path) if path else DEFAULT_BUS_MAP
+    try:
+        raw = yaml.safe_load(p.read_text())
+    except OSError as e:
+        raise ConfigError(f"{p}: cannot read: {e.strerror or e}") from None
+    except yaml.YAMLError as e:
+        raise ConfigError(f"{p}: not valid YAML: {e}") from None
+    return parse_bus_map(raw, str(p), spec)
+
+
+def load_offsets(path: str | Path, spec: RobotSpec | None = None) -> dict[str, float]:
+    """Read a calibration file written by `calibration.write_offsets`."""
+    spec = spec or load_robot()
+    p = Path(path)
+    try:
+        raw = yaml.safe_load(p.read_text())
+    except (OSError, yaml.YAMLError) as e:
+        raise ConfigError(f"{p}: cannot read calibration: {e}") from None
+    offsets = raw.get("offsets") if isinstance(raw, dict) else None
+    if not isinstance(offsets, dict):
+        raise ConfigError(f"{p}: offsets: expected a mapping joint -> offset (rad)")
+    out: dict[str, float] = {}
+    for k, v in offsets.items():
+        if k not in spec.joint_names:
+            raise ConfigError(f"{p}: offsets.{k}: not an actuated joint")
+        if not isinstance(v, int | float) or isinstance(v, bool) or not math.isfinite(v):
+            raise ConfigError(f"{p}: offsets.{k}: expected a finite number, got {v!r}")
+        out[k] = float(v)
+    return out
