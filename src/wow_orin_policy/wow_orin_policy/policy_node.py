@@ -170,8 +170,11 @@ class PolicyNode(Node):
             try:
                 fn(*args)
             except Exception as e:  # noqa: BLE001 - the node must stay up on any input
-                self.get_logger().error(f"{fn.__name__}: {type(e).__name__}: {e}", throttle_duration_sec=1.0)
-                self._damp(f"internal error in {fn.__name__}: {type(e).__name__}: {e}")
+                try:
+                    self.get_logger().error(f"{fn.__name__}: {type(e).__name__}: {e}")
+                    self._damp(f"internal error in {fn.__name__}: {type(e).__name__}: {e}")
+                except Exception:  # noqa: BLE001 - never let the safety path itself raise
+                    self.mode = Mode.DAMPING
         return wrapped
 
     def _now(self) -> float:
@@ -333,8 +336,11 @@ class PolicyNode(Node):
         changed = mode != self.mode or reason != self.reason
         self.mode, self.reason = mode, reason
         if changed:
-            log = self.get_logger().warn if mode == Mode.DAMPING else self.get_logger().info
-            log(f"{mode.value}{': ' + reason if reason else ''}")
+            text = f"{mode.value}{': ' + reason if reason else ''}"
+            if mode == Mode.DAMPING:
+                self.get_logger().warn(text)
+            else:
+                self.get_logger().info(text)
             self._diagnostics()
 
     def _start_ramp(self, now: float) -> None:
