@@ -74,3 +74,22 @@ def test_bad_arguments_exit_2(tmp_path: Path):
     p = _serl("sweep", "--run", str(tmp_path / "nothing"))
     _, stderr = p.communicate(timeout=120)
     assert p.returncode == 2 and "run_config.json" in stderr and "Traceback" not in stderr
+
+
+def test_distill_and_bundle(uninterrupted: Path, tmp_path: Path):
+    """Phase 2 on the smoke run: the student and estimator train, the bundle loads, and its
+    TorchScript student equals the eager model."""
+    p = _serl("distill", "--run", str(uninterrupted), "--iterations", "2")
+    stdout, stderr = p.communicate(timeout=600)
+    assert p.returncode == 0, stderr
+    res = json.loads(stdout.strip().splitlines()[-1])
+    assert res["student"]["velocity_rmse_mps"] is not None and res["student"]["velocity_rmse_mps"] > 0
+    out = tmp_path / "bundle"
+    p = _serl("bundle", "--run", str(uninterrupted), "--out", str(out))
+    stdout, stderr = p.communicate(timeout=600)
+    assert p.returncode == 0, stderr
+    assert json.loads(stdout.strip().splitlines()[-1])["jit_max_abs_diff"] < 1e-5
+    from wow_orin_policy.bundle import load_bundle
+
+    b = load_bundle(out)
+    assert len(b.joint_names) == 9
