@@ -82,7 +82,7 @@ def bag_count(bag: Path) -> int:
 def run(rate: float, seconds: float, qos: str) -> dict:
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    env.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 80))
+    env.setdefault("ROS_DOMAIN_ID", "232")  # away from the tests' 1-100 and 215-219
     env["PYTHONUNBUFFERED"] = "1"
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / "bench"

@@ -20,10 +20,17 @@ TESTS = Path(__file__).resolve().parent
 BIN = ROOT / "install" / "wow_orin_bringup" / "lib" / "wow_orin_bringup"
 
 
+# Domain ids of the bag tests: in the upper valid block (215-232), away from the 1-100 that
+# tests/conftest.py's ros_env hands out, so other packages' tests running concurrently on
+# this machine cannot publish into ours (seen: foreign /joint_states samples).
+DOMAINS = {"published_bag": 215, "record_replay_record": 216, "replay_options": 217,
+           "sigkill": 218, "sim_node": 219}
+
+
 def isolated_env(key: str) -> dict[str, str]:
     """ros_env for module-scoped fixtures: own domain id, localhost discovery."""
     env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(101 + zlib.crc32(key.encode()) % 100)
+    env["ROS_DOMAIN_ID"] = str(DOMAINS.get(key, 220 + zlib.crc32(key.encode()) % 12))
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env["PYTHONUNBUFFERED"] = "1"
     return env

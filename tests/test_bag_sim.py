@@ -3,18 +3,19 @@ as read by the third-party `rosbags` library and mcap-ros2-support's decoder."""
 
 from __future__ import annotations
 
+import os
 import signal
 import time
 from pathlib import Path
 
 import pytest
 import rclpy
-from bag_util import ROOT, Proc, plain, record
+from bag_util import DOMAINS, ROOT, Proc, plain, record
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu, JointState
 
@@ -29,18 +30,20 @@ def _stamp(raw: bytes) -> tuple[int, int]:
 
 @pytest.mark.skipif(not SIM_NODE.exists(), reason=f"{SIM_NODE} not built (wow_orin_sim's "
                     "sim_node is missing): run scripts/setup.sh")
-def test_bag_from_sim_node_matches_what_sim_published(ros_env, tmp_path: Path):
+def test_bag_from_sim_node_matches_what_sim_published(ros_env, monkeypatch, tmp_path: Path):
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(DOMAINS["sim_node"]))  # see bag_util.DOMAINS
+    ros_env = dict(os.environ)
     rec = record(["-o", str(tmp_path / "sim"), *ALL_TOPICS, "--chunk-interval", "0.5"],
                  ros_env, tmp_path)
     sim = Proc([str(SIM_NODE)], ros_env, tmp_path, "sim")
     ctx = Context()
     rclpy.init(context=ctx)
     heard: dict[str, list[bytes]] = {t: [] for t in SENSORS}
+    deep_sensor_qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
     try:
         node = rclpy.create_node("bag_sim_client", context=ctx)
         for topic, cls in SENSORS.items():
-            node.create_subscription(cls, topic, heard[topic].append, qos_profile_sensor_data,
-                                     raw=True)
+            node.create_subscription(cls, topic, heard[topic].append, deep_sensor_qos, raw=True)
         executor = SingleThreadedExecutor(context=ctx)
         executor.add_node(node)
         for topic in ALL_TOPICS:
@@ -63,19 +66,35 @@ def test_bag_from_sim_node_matches_what_sim_published(ros_env, tmp_path: Path):
 
     path = tmp_path / "sim" / "sim_0.mcap"
     bag: dict[str, list[bytes]] = {t: [] for t in ALL_TOPICS}
+    seqs: dict[str, list[int]] = {t: [] for t in ALL_TOPICS}
     with path.open("rb") as f:
-        for _s, ch, m in make_reader(f).iter_messages(log_time_order=True):
+        for _s, ch, m in make_reader(f).iter_messages(log_time_order=False):
             bag[ch.topic].append(m.data)
+            seqs[ch.topic].append(m.sequence)
     assert all(bag[t] for t in ALL_TOPICS), {t: len(v) for t, v in bag.items()}
+    common: dict[str, list[bytes]] = {}
     for topic, msgs in heard.items():
-        assert len(msgs) >= 200
-        # The bag's messages over the window the client listened to are exactly its messages.
-        first, last = _stamp(msgs[0]), _stamp(msgs[-1])
+        # Every message the sim published while recording is in the bag: the DDS publication
+        # sequence numbers (stored as the MCAP sequence) have no gap.
+        s = seqs[topic]
+        assert s == list(range(s[0], s[0] + len(s))), f"{topic}: gaps in publication sequence"
+        # What the independent client heard is in the bag byte for byte (the client itself
+        # may miss a sample on a busy machine: best effort).
+        # The client subscribed before the recorder matched the sim, so compare over the
+        # stretch both were listening.
+        first = max(_stamp(msgs[0]), _stamp(bag[topic][0]))
+        last = min(_stamp(msgs[-1]), _stamp(bag[topic][-1]))
         window = [d for d in bag[topic] if first <= _stamp(d) <= last]
-        assert len(window) == len(msgs), topic
-        assert window == msgs, topic  # byte for byte, as published
+        msgs = [m for m in msgs if first <= _stamp(m) <= last]
+        by_stamp = {_stamp(d): d for d in window}
+        missing = [m for m in msgs if _stamp(m) not in by_stamp]
+        differ = [m for m in msgs if _stamp(m) in by_stamp and by_stamp[_stamp(m)] != m]
+        assert not missing and not differ, (topic, len(missing), len(differ), len(msgs))
+        assert len(window) >= 200
+        assert len(msgs) >= 0.95 * len(window), topic
+        common[topic] = msgs
 
-    expected = {t: {_stamp(d): plain(deserialize_message(d, SENSORS[t])) for d in heard[t]}
+    expected = {t: {_stamp(d): plain(deserialize_message(d, SENSORS[t])) for d in common[t]}
                 for t in SENSORS}
 
     from rosbags.highlevel import AnyReader
@@ -87,7 +106,7 @@ def test_bag_from_sim_node_matches_what_sim_published(ros_env, tmp_path: Path):
                 assert plain(reader.deserialize(raw, conn.msgtype)) == \
                     expected[conn.topic][_stamp(raw)]
                 checked += 1
-    assert checked == sum(len(v) for v in heard.values())
+    assert checked == sum(len(v) for v in common.values())
     checked = 0
     with path.open("rb") as f:
         for _s, ch, m, msg in make_reader(
@@ -95,4 +114,4 @@ def test_bag_from_sim_node_matches_what_sim_published(ros_env, tmp_path: Path):
             if ch.topic in SENSORS and _stamp(m.data) in expected[ch.topic]:
                 assert plain(msg) == expected[ch.topic][_stamp(m.data)]
                 checked += 1
-    assert checked == sum(len(v) for v in heard.values())
+    assert checked == sum(len(v) for v in common.values())
