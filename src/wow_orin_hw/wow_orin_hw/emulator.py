@@ -13,7 +13,7 @@ is written to a JSON state file, so tests can check the rotor-side values exactl
 Control file: {"seq": n, "motors": {"bus0/1": {"drop_every": 3, "crc_every": 0,
 "short_every": 0, "delay_s": 0.0, "overheat": false, "temperature": 30,
 "disconnected": false, "q_r": 1.0, "dq_r": 0.0, "frozen": true}}}. It is re-read when
-it changes; a motor not listed has no faults. `seq` is echoed as `control_seq` in the
+its `seq` changes; a motor not listed has no faults. `seq` is echoed as `control_seq` in the
 state once applied.
 """
 
@@ -204,7 +204,6 @@ class Emulator:
         self.state_file = state_file
         self.control_file = control_file
         self.control_seq = -1
-        self._control_mtime = 0.0
         self.ports: dict[str, str] = {}
         self._fds: list[int] = []
         self.buses: list[EmulatedBus] = []
@@ -270,12 +269,13 @@ class Emulator:
     def _files(self) -> None:
         while not self._stop.wait(0.02):
             if self.control_file:
+                # Re-read every tick (mtime is too coarse for quick successive writes) and
+                # apply when its seq changes.
                 try:
-                    mtime = os.stat(self.control_file).st_mtime_ns
-                    if mtime != self._control_mtime:
-                        self._control_mtime = mtime
-                        self.apply_control(json.loads(Path(self.control_file).read_text()))
-                except (OSError, ValueError, TypeError):
+                    control = json.loads(Path(self.control_file).read_text())
+                    if int(control.get("seq", -1)) != self.control_seq:
+                        self.apply_control(control)
+                except (OSError, ValueError, TypeError, AttributeError):
                     pass  # absent or half-written: try again next tick
             if self.state_file:
                 tmp = f"{self.state_file}.tmp"

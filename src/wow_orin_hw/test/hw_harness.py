@@ -1,0 +1,246 @@
+"""A test rig: the installed hw_node (and a1_emulator) as subprocesses, a rclpy client.
+
+Waits are bounded polls on observable state (topics, the emulator's state file), never
+timing assertions.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import time
+import zlib
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import rclpy
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from wow_orin_description import load_robot
+
+SPEC = load_robot()
+GEAR = SPEC.a1.gear_ratio
+ROOT = Path(__file__).resolve().parents[3]
+INSTALL = ROOT / "install"
+
+
+def installed_exe(exe: str, pkg: str = "wow_orin_hw") -> str:
+    """Path of a node executable as `ros2 run <pkg> <exe>` would run it."""
+    path = INSTALL / pkg / "lib" / pkg / exe
+    if not path.exists():
+        raise AssertionError(f"{path} missing: run scripts/setup.sh (colcon build) first")
+    return str(path)
+
+
+def domain_env(key: str) -> dict[str, str]:
+    """Own ROS_DOMAIN_ID per test (or module), DDS discovery on localhost only."""
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(1 + zlib.crc32(key.encode()) % 100)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE",
+                                                          "LOCALHOST")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+class Rig:
+    def __init__(self, tmp: Path, env: dict[str, str], busmap: dict[str, Any],
+                 params: dict[str, Any], emulator_process: bool) -> None:
+        self.tmp = tmp
+        self.env = env
+        self.busmap = busmap
+        self.state_file = tmp / "emu_state.json"
+        self.control_file = tmp / "emu_control.json"
+        self.control_seq = 0
+        self.procs: list[subprocess.Popen] = []
+        self.logs: list[Path] = []
+        (tmp / "bus.yaml").write_text(yaml.safe_dump(busmap))
+        self.write_control({})
+        node_bus = tmp / "bus.yaml"
+        if emulator_process:
+            node_bus = tmp / "host_bus.yaml"
+            self._spawn("emulator", [installed_exe("a1_emulator"), "--bus-config",
+                                     str(tmp / "bus.yaml"), "--write-bus-config",
+                                     str(node_bus), "--state-file", str(self.state_file),
+                                     "--control-file", str(self.control_file), "--frozen"])
+            self._until_file(node_bus)
+        else:
+            params = {**params, "emulate": True, "emulator_state_file": str(self.state_file),
+                      "emulator_control_file": str(self.control_file)}
+        params = {"bus_config": str(node_bus), **params}
+        args = [installed_exe("hw_node"), "--ros-args"]
+        for k, v in params.items():
+            args += ["-p", f"{k}:={json.dumps(v) if isinstance(v, bool | list) else v}"]
+        self._spawn("hw_node", args)
+
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx)
+        self.node = rclpy.create_node("hw_test_client", context=self.ctx)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self.joint_state: JointState | None = None
+        self.controller: dict[str, str] = {}
+        self.motors: dict[str, dict[str, str]] = {}
+        self.node.create_subscription(JointState, "/joint_states", self._on_js,
+                                      qos_profile_sensor_data)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
+        self.pub = self.node.create_publisher(
+            JointState, "/joint_commands",
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        self.clients = {name: self.node.create_client(Trigger, f"/hw_node/{name}")
+                        for name in ("idle", "damping", "activate", "emergency_stop",
+                                     "reset", "calibrate")}
+        self.streaming = False
+        self.command = (SPEC.default_pose(), [0.0] * SPEC.num_joints, [0.0] * SPEC.num_joints)
+        self._last_pub = 0.0
+
+    # --- processes ---------------------------------------------------------------------
+    def _spawn(self, name: str, args: list[str]) -> None:
+        log = self.tmp / f"{name}.log"
+        self.logs.append(log)
+        self.procs.append(subprocess.Popen(args, env=self.env, stdout=log.open("w"),
+                                           stderr=subprocess.STDOUT))
+
+    def _until_file(self, path: Path, timeout: float = 30.0) -> None:
+        end = time.monotonic() + timeout
+        while not path.exists():
+            if time.monotonic() > end or any(p.poll() is not None for p in self.procs):
+                raise AssertionError(f"{path} never appeared\n{self.log_text()}")
+            time.sleep(0.05)
+
+    def log_text(self) -> str:
+        return "\n".join(f"--- {p.name}\n{p.read_text()[-4000:]}" for p in self.logs
+                         if p.exists())
+
+    def close(self) -> None:
+        for p in self.procs:
+            if p.poll() is None:
+                p.terminate()
+        for p in self.procs:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+        self.node.destroy_node()
+        self.ex.shutdown()
+        rclpy.shutdown(context=self.ctx)
+
+    # --- ROS ---------------------------------------------------------------------------
+    def _on_js(self, msg: JointState) -> None:
+        self.joint_state = msg
+
+    def _on_diag(self, msg: DiagnosticArray) -> None:
+        for s in msg.status:
+            values = {kv.key: kv.value for kv in s.values}
+            if s.name == "wow_orin_hw: controller":
+                self.controller = values
+            elif "joint" in values:
+                self.motors[values["joint"]] = values
+
+    def publish_command(self) -> None:
+        q, dq, tau = self.command
+        msg = JointState()
+        msg.name = SPEC.joint_names
+        msg.position, msg.velocity, msg.effort = list(q), list(dq), list(tau)
+        self.pub.publish(msg)
+
+    def spin(self, seconds: float) -> None:
+        self.wait(lambda: False, seconds, "", fail=False)
+
+    def wait(self, pred: Callable[[], bool], timeout: float = 30.0, what: str = "",
+             fail: bool = True) -> None:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.ex.spin_once(timeout_sec=0.01)
+            now = time.monotonic()
+            if self.streaming and now - self._last_pub > 0.02:
+                self._last_pub = now
+                self.publish_command()
+            try:
+                if pred():
+                    return
+            except (KeyError, TypeError, ValueError, IndexError, AttributeError):
+                pass
+            dead = [p for p in self.procs if p.poll() is not None]
+            if dead and fail:
+                raise AssertionError(f"a process exited while waiting for {what}\n"
+                                     f"{self.log_text()}")
+        if fail:
+            raise AssertionError(f"timed out waiting for {what}; controller={self.controller}"
+                                 f"\n{self.log_text()}")
+
+    def call(self, name: str) -> Trigger.Response:
+        client = self.clients[name]
+        self.wait(lambda: client.service_is_ready(), 30.0, f"service {name}")
+        fut = client.call_async(Trigger.Request())
+        self.wait(fut.done, 30.0, f"reply of {name}")
+        return fut.result()
+
+    def mode(self) -> str:
+        return self.controller.get("mode", "")
+
+    def wait_mode(self, mode: str, what: str = "") -> None:
+        self.wait(lambda: self.mode() == mode, 30.0, f"mode {mode} {what}")
+
+    def activate(self) -> None:
+        """Clear faults, stream commands, go damping -> active."""
+        self.set_control({})
+        self.streaming = True
+        self.wait(lambda: self.joint_state is not None, 30.0, "/joint_states")
+        self.call("reset")
+        self.wait(lambda: self.call("damping").success and self.call("activate").success,
+                  30.0, "activation")
+        self.wait_mode("active")
+
+    # --- emulator ----------------------------------------------------------------------
+    def write_control(self, motors: dict[str, dict[str, Any]]) -> None:
+        self.control_seq += 1
+        tmp = self.control_file.with_suffix(".tmp")
+        tmp.write_text(json.dumps({"seq": self.control_seq, "motors": motors}))
+        os.replace(tmp, self.control_file)
+
+    def set_control(self, motors: dict[str, dict[str, Any]]) -> None:
+        """Apply faults / states (all motors frozen) and wait until the emulator has them."""
+        motors = {k: {"frozen": True, **motors.get(k, {})} for k in self.motor_keys()}
+        self.write_control(motors)
+        seq = self.control_seq
+        self.wait(lambda: self.emu_state()["control_seq"] == seq, 30.0, "emulator control")
+
+    def emu_state(self) -> dict[str, Any]:
+        try:
+            return json.loads(self.state_file.read_text())
+        except (OSError, ValueError):
+            return {"control_seq": -1, "motors": {}}
+
+    def motor_keys(self) -> list[str]:
+        return [f"{b['name']}/{m['id']}" for b in self.busmap["buses"] for m in b["motors"]]
+
+    def joint_map(self) -> dict[str, tuple[str, int, float]]:
+        """joint -> (emulator motor key, direction, offset)."""
+        return {m["joint"]: (f"{b['name']}/{m['id']}", m.get("direction", 1),
+                             m.get("offset", 0.0))
+                for b in self.busmap["buses"] for m in b["motors"]}
+
+
+def expected_rotor(joint: str, direction: int, offset: float, q: float, dq: float,
+                   tau: float, kp: float, kd: float) -> dict[str, float]:
+    """Rotor-side command derived here from the table, independently of the driver."""
+    r = SPEC.joint(joint).transmission_ratio
+    return {"q": GEAR * (direction * r * q + offset), "dq": GEAR * direction * r * dq,
+            "tau": direction * tau / r / GEAR, "kp": kp / r**2 / GEAR**2 / 26.07,
+            "kd": kd / r**2 / GEAR**2 * 100.0}
+
+
+QUANTUM = {"q": 6.2832 / 16384, "dq": 1 / 128, "tau": 1 / 256, "kp": 1 / 2048, "kd": 1 / 1024}
+
+
+def matches(got: dict[str, float], want: dict[str, float]) -> bool:
+    return all(math.isclose(got[k], want[k], abs_tol=QUANTUM[k] * 1.01) for k in want)
