@@ -1,0 +1,222 @@
+"""Issue 5 policy-node must-shows through ROS (separate processes): a bad bundle exits 2 with
+one line; a NaN sensor message gives damping and the node stays up (and re-enables); sensor
+silence gives damping within two control periods (sim time from this test's /clock);
+observation parity with the training env over 50 lockstep steps."""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+import rclpy
+import torch
+from builtin_interfaces.msg import Time
+from conftest import installed_exe
+from diagnostic_msgs.msg import DiagnosticArray
+from policy_util import DESIGN, make_bundle, start, stop
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float32MultiArray
+from std_srvs.srv import SetBool
+from wow_orin_policy.bundle import load_bundle
+from wow_orin_policy.observation import TERMS
+
+from wow_orin_description import load_robot
+
+SPEC = load_robot()
+RELIABLE = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
+
+
+@pytest.fixture(scope="module")
+def bundle(tmp_path_factory):
+    return make_bundle(tmp_path_factory.mktemp("policy") / "b")
+
+
+def _t(sec: float) -> Time:
+    ns = round(sec * 1e9)
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def _sec(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+class Client:
+    """Records the policy node's outputs; can play the sim (clock + sensors)."""
+
+    def __init__(self) -> None:
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx)
+        self.node = n = Node("policy_test_client", context=self.ctx)
+        self.lock = threading.Lock()
+        self.cmds: list[JointState] = []
+        self.obs: list[np.ndarray] = []
+        self.diag: list[dict[str, str]] = []
+        n.create_subscription(JointState, "/joint_commands", lambda m: self._add(self.cmds, m), RELIABLE)
+        n.create_subscription(Float32MultiArray, "/policy_node/observation",
+                              lambda m: self._add(self.obs, np.array(m.data, dtype=np.float32)), RELIABLE)
+        n.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, RELIABLE)
+        self.pub_clock = n.create_publisher(Clock, "/clock", 10)
+        self.pub_js = n.create_publisher(JointState, "/joint_states", qos_profile_sensor_data)
+        self.pub_imu = n.create_publisher(Imu, "/imu/data", qos_profile_sensor_data)
+        self.enable = n.create_client(SetBool, "/policy_node/enable")
+        self.executor = SingleThreadedExecutor(context=self.ctx)
+        self.executor.add_node(n)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def _add(self, lst: list, item) -> None:
+        with self.lock:
+            lst.append(item)
+
+    def _on_diag(self, m: DiagnosticArray) -> None:
+        for st in m.status:
+            if st.name.startswith("wow_orin_policy"):
+                self._add(self.diag, {kv.key: kv.value for kv in st.values})
+
+    def wait(self, pred: Callable[[], bool], timeout: float = 30.0, what: str = "") -> None:
+        t0 = time.monotonic()
+        while not pred():
+            if time.monotonic() - t0 > timeout:
+                raise AssertionError(f"timed out waiting for {what}")
+            time.sleep(0.01)
+
+    def play(self, t: float, sensors: bool = True, nan: bool = False) -> None:
+        """One 5 ms sim step: /clock, then the standing robot's sensors stamped t."""
+        self.pub_clock.publish(Clock(clock=_t(t)))
+        if not sensors:
+            return
+        js = JointState(name=SPEC.joint_names, position=SPEC.default_pose(*DESIGN), velocity=[0.0] * 9,
+                        effort=[0.0] * 9)
+        js.header.stamp = _t(t)
+        self.pub_js.publish(js)
+        imu = Imu()
+        imu.header.stamp = _t(t)
+        imu.header.frame_id = "imu_link"
+        imu.orientation.w = 1.0
+        imu.linear_acceleration.z = float("nan") if nan else 9.81
+        self.pub_imu.publish(imu)
+
+    def call_enable(self, on: bool) -> SetBool.Response:
+        assert self.enable.wait_for_service(timeout_sec=10.0)
+        fut = self.enable.call_async(SetBool.Request(data=on))
+        self.wait(fut.done, 10.0, "~/enable")
+        return fut.result()
+
+    def close(self) -> None:
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.ctx)
+
+
+def _is_damping(m: JointState) -> bool:
+    return len(m.position) == 0 and len(m.velocity) == 9 and not any(m.velocity)
+
+
+def test_bad_bundle_exits_2_with_one_line(ros_env, tmp_path) -> None:
+    exe = installed_exe("wow_orin_policy", "policy_node")
+    b = make_bundle(tmp_path / "b")
+    (b / "policy.yaml").write_text((b / "policy.yaml").read_text().replace("  dim: 38", "  dim: 41"))
+    proc = start(exe, ros_env, f"bundle:={b}")
+    out = stop(proc) if proc.wait(timeout=60) is None else proc.stdout.read()
+    assert proc.returncode == 2, out
+    assert "Traceback" not in out and "policy.yaml" in out and "observation.dim" in out, out
+    errors = [ln for ln in out.splitlines() if "error" in ln.lower()]
+    assert len(errors) == 1, out
+
+
+def test_nan_then_silence_gives_damping(ros_env, bundle) -> None:
+    proc = start(installed_exe("wow_orin_policy", "policy_node"), ros_env, f"bundle:={bundle}",
+                 "use_sim_time:=true", "ramp_time:=0.1")
+    c = Client()
+    t, dt = 0.0, 0.005
+    try:
+        c.wait(lambda: c.pub_js.get_subscription_count() > 0 and c.enable.service_is_ready(), 60, "node")
+        time.sleep(0.3)
+
+        def run(seconds: float, **kw) -> None:
+            nonlocal t
+            for _ in range(round(seconds / dt)):
+                t += dt
+                c.play(t, **kw)
+                time.sleep(0.002)
+
+        run(0.5)  # ramp 0.1 s, then the policy
+        c.wait(lambda: any(d["mode"] == "policy" for d in c.diag), 10, "policy mode")
+        assert c.cmds and len(c.cmds[-1].position) == 9
+        # A NaN IMU sample -> damping, the node stays up.
+        c.play(t + dt, nan=True)
+        t += dt
+        run(0.1)
+        c.wait(lambda: any(d["mode"] == "damping" for d in c.diag), 10, "damping")
+        assert any("NaN/inf in /imu/data" in d["reason"] for d in c.diag)
+        c.wait(lambda: _is_damping(c.cmds[-1]), 5, "damping request")
+        assert proc.poll() is None
+        # ~/enable brings it back (ramp, then policy).
+        assert c.call_enable(True).success
+        run(0.4)
+        c.wait(lambda: c.diag[-1]["mode"] == "policy" and len(c.cmds[-1].position) == 9, 10, "re-enable")
+        # Silence: the clock runs on, the sensors stop.
+        t_last = t
+        n0 = len(c.cmds)
+        run(0.2, sensors=False)
+        c.wait(lambda: any(_is_damping(m) for m in c.cmds[n0:]), 10, "damping on silence")
+        first = next(m for m in c.cmds[n0:] if _is_damping(m))
+        assert _sec(first.header.stamp) - t_last <= 2 * 0.02 + 1e-6, _sec(first.header.stamp) - t_last
+        assert any("stale" in d["reason"] for d in c.diag)
+        assert proc.poll() is None
+    finally:
+        c.close()
+        out = stop(proc)
+    assert "Traceback" not in out, out
+
+
+def test_observation_parity_with_training_env(ros_env, bundle) -> None:
+    from serl_codesign.env import EnvConfig, SerlEnv
+    from serl_codesign.tasks.base import TaskConfig
+    from wow_orin_sim.config import RandomizationConfig
+
+    steps = 50
+    c = Client()
+    pol = start(installed_exe("wow_orin_policy", "policy_node"), ros_env, f"bundle:={bundle}",
+                "use_sim_time:=true", "lockstep:=true", "ramp_time:=0.0", "publish_observation:=true")
+    sim = None
+    try:
+        # The sim starts only once we hear the node's ~/observation, so no step is missed.
+        c.wait(lambda: c.node.count_publishers("/policy_node/observation") > 0, 60, "policy node")
+        time.sleep(0.5)
+        sim = start(installed_exe("wow_orin_sim", "sim_node"), ros_env, "use_sim_time:=true", "lockstep:=true")
+        c.wait(lambda: len(c.obs) >= steps + 1, 120, "observations")
+    finally:
+        c.close()
+        out_pol, out_sim = stop(pol), stop(sim) if sim is not None else ""
+    assert "Traceback" not in out_pol + out_sim, out_pol + out_sim
+    node_obs = np.stack(c.obs[:steps + 1])
+
+    b = load_bundle(bundle)
+    task = TaskConfig(name="parity", push_interval_s=0.0, action_scale=b.action_scale, action_clip=b.action_clip,
+                      weights={"alive": 1.0})
+    env = SerlEnv(EnvConfig(num_envs=1, randomization=RandomizationConfig(enabled=False), n_threads=1,
+                            control_dt=b.control_dt, observation=b.observation, observation_noise=False),
+                  task, np.array([DESIGN]))
+    env.fix_command(np.zeros(3))
+    env.reset_all()
+    names = [n for n, _ in TERMS]
+    start_i = sum(size for _, size in TERMS[:names.index("last_action")])
+    act = slice(start_i, start_i + 9)  # last_action: the node's clipped action of the previous step
+    obs = env.get_observations()["policy"].numpy()[0]
+    diffs = [np.abs(obs - node_obs[0])]
+    for k in range(steps - 1):
+        obs_t, _, done, _ = env.step(torch.from_numpy(node_obs[k + 1, act][None].copy()))
+        assert not bool(done[0]), f"training env reset at step {k}"
+        diffs.append(np.abs(obs_t["policy"].numpy()[0] - node_obs[k + 1]))
+    d = np.stack(diffs)
+    assert not np.allclose(node_obs[0], node_obs[-1])  # the robot did move
+    step, index = np.unravel_index(np.argmax(d), d.shape)
+    assert d.max() < 1e-4, f"max abs diff {d.max():.3g} at step {step}, index {index}; per step {d.max(1)}"
