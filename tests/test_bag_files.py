@@ -257,10 +257,13 @@ def test_parameter_yamls_match_sim_node():
     declared = set(re.findall(r'_param\("(\w+)"',
                               (ROOT / "src/wow_orin_sim/wow_orin_sim/sim_node.py").read_text()))
     assert set(sim) <= declared, set(sim) - declared
-    assert {"bundle"} == set(yaml.safe_load((PKG / "config" / "policy.yaml").read_text())
-                             ["policy_node"]["ros__parameters"])
-    assert "bus_config" in yaml.safe_load((PKG / "config" / "hw.yaml").read_text())[
-        "hw_node"]["ros__parameters"]
+    policy = yaml.safe_load((PKG / "config" / "policy.yaml").read_text())
+    assert set(policy["policy_node"]["ros__parameters"]) == {"bundle"}
+    hw = yaml.safe_load((PKG / "config" / "hw.yaml").read_text())["hw_node"]["ros__parameters"]
+    assert "bus_config" in hw
+    hw_src = ROOT / "src/wow_orin_hw/wow_orin_hw/hw_node.py"
+    if hw_src.is_file():
+        assert set(hw) <= set(re.findall(r'p\("(\w+)"', hw_src.read_text()))
 
 
 def test_message_factories_are_distinct():
