@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import binascii
 import struct
-from dataclasses import dataclass
 from typing import NamedTuple
 
 HEADER = b"\xfe\xee"
@@ -117,9 +116,11 @@ def _fix(value: float, scale: float, lo: int, hi: int) -> int:
     return int(raw)
 
 
-@dataclass(frozen=True, slots=True)
-class MotorCommand:
+class MotorCommand(NamedTuple):
     """One host -> motor command in protocol (rotor-side) units.
+
+    A NamedTuple (immutable, cheap to build and compare: the bus reuses the last packet
+    when a motor's command did not change).
 
     tau: rotor feed-forward torque (N·m), dq: rotor speed (rad/s), q: rotor angle (rad),
     kp / kd: protocol stiffness / damping (K_P, K_W before their x2048 / x1024 scaling).
@@ -158,7 +159,7 @@ class MotorCommand:
         return body + crc32_core(body, _CMD_CRC_WORDS).to_bytes(4, "little")
 
     @classmethod
-    def unpack(cls, data: bytes | bytearray | memoryview) -> MotorCommand:
+    def unpack(cls, data: bytes | bytearray | memoryview) -> MotorCommand:  # type: ignore[override]
         """Decode a command (what the emulator, i.e. the motor side, does)."""
         fields = _check(data, COMMAND_SIZE, _CMD_CRC_WORDS)
         (_, _, mid, _, mode, _, _, _, _, t, w, pos, kp, kw, _, _, _) = _CMD.unpack_from(fields)

@@ -79,6 +79,7 @@ class BusWorker:
     transport: Transport
     stats: dict[int, MotorStats] = field(default_factory=dict)
     cpu_s: float = 0.0  # thread CPU time of the last poll (driver's own time, no waiting)
+    _packed: dict[int, tuple[MotorCommand, bytes]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         for m in self.config.motors:
@@ -94,7 +95,12 @@ class BusWorker:
         """Send one command, return its validated reply or None after all retries."""
         st = self.stats[cmd.motor_id]
         st.exchanges += 1
-        packet = cmd.pack()
+        last = self._packed.get(cmd.motor_id)
+        if last is not None and last[0] == cmd:
+            packet = last[1]  # same command as last cycle (policy runs slower than the loop)
+        else:
+            packet = cmd.pack()
+            self._packed[cmd.motor_id] = (cmd, packet)
         tr = self.transport
         timeout = self.config.reply_timeout_s
         for attempt in range(1 + self.config.retries):

@@ -65,6 +65,8 @@ class FdTransport(Transport):
     def __init__(self, fd: int) -> None:
         self._fd = fd
         self._buf = bytearray()
+        self._poll = select.poll()
+        self._poll.register(fd, select.POLLIN)
 
     def fileno(self) -> int:
         return self._fd
@@ -78,6 +80,21 @@ class FdTransport(Transport):
     def receive(self, size: int, timeout: float) -> bytes:
         buf = self._buf
         fd = self._fd
+        if not buf:  # fast path: the whole reply in one read (two syscalls per poll)
+            if not self._poll.poll(max(1, int(timeout * 1000 + 0.999))):
+                return b""
+            try:
+                chunk = os.read(fd, 4096)
+            except BlockingIOError:
+                chunk = None  # spurious wake-up: the slow path below waits again
+            except OSError as e:
+                raise TransportError(f"read failed: {e}") from e
+            if chunk is not None:
+                if not chunk:
+                    raise TransportError("end of file on the bus")
+                if len(chunk) == size and chunk[0] == 0xFE and chunk[1] == 0xEE:
+                    return chunk
+                buf += chunk
         deadline = 0.0
         while True:
             if buf:
