@@ -21,6 +21,7 @@ setup(
             "record = wow_orin_bringup.recorder:main",
             "replay = wow_orin_bringup.replay:main",
             "info = wow_orin_bringup.info:main",
+            "wow-orin-demo = wow_orin_bringup.demo:main",
         ],
     },
 )
