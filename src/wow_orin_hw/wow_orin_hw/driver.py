@@ -7,7 +7,6 @@ replies back. No policy here: what to command (and when to go limp) is `safety.p
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -122,6 +121,3 @@ class A1Driver:
     def close(self) -> None:
         self.buses.close()
 
-
-def finite(values: Sequence[float]) -> bool:
-    return all(math.isfinite(v) for v in values)

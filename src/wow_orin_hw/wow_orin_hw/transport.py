@@ -212,7 +212,6 @@ class CanTransport(Transport):
         self.rx_id = rx_id
         self._chunk = 63 if fd else 7
         self._seq = 0
-        self._pending: list[bytes] = []
 
     def send(self, packet: bytes) -> None:
         seq = self._seq = (self._seq + 1) & 0x0F
@@ -229,8 +228,6 @@ class CanTransport(Transport):
                 raise TransportError(f"CAN send failed: {e}") from e
 
     def receive(self, size: int, timeout: float) -> bytes:
-        if self._pending:
-            return self._pending.pop(0)
         deadline = time.monotonic() + timeout
         data = bytearray()
         seq = -1
