@@ -117,7 +117,11 @@ def test_faults_put_every_motor_in_damping(rig: Rig, fault: dict, reason: str) -
     rig.set_control({key: fault})
     rig.wait_mode("damping", str(fault))
     c = rig.controller
-    assert reason in c["reason"] and "left_knee" in c["reason"], c
+    assert reason in c["reason"], c
+    # A late motor also delays the replies of the motors behind it on its bus (bus1), so
+    # any of them may be the first to reach the failure limit.
+    names = ("left_knee", "left_ankle", "right_hip_yaw") if "delay_s" in fault else ("left_knee",)
+    assert any(n in c["reason"] for n in names), c
     # The fault's cycle and the switch to damping: within one cycle.
     assert int(c["mode_since_cycle"]) - int(c["fault_cycle"]) <= 1, c
 

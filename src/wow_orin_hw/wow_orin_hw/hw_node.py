@@ -12,13 +12,16 @@ from __future__ import annotations
 
 import math
 import sys
+import threading
 import time
 import traceback
 from pathlib import Path
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
@@ -116,20 +119,27 @@ class HwNode(Node):
         self.temperature = [NAN] * n
         self.merror = [0] * n
 
+        # The control loop has its own callback group: a slow bus (timeouts) must not keep
+        # /joint_commands, services or diagnostics waiting (they run on other threads).
+        self._lock = threading.Lock()  # guards self.safety across those threads
+        control = MutuallyExclusiveCallbackGroup()
+        io = MutuallyExclusiveCallbackGroup()
         self.pub_js = self.create_publisher(JointState, "/joint_states", qos_profile_sensor_data)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(JointState, "/joint_commands", self.on_command,
-                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE),
+                                 callback_group=io)
         for name, fn in (("~/idle", lambda: self._request(Mode.IDLE)),
                          ("~/damping", lambda: self._request(Mode.DAMPING)),
                          ("~/activate", lambda: self._request(Mode.ACTIVE)),
                          ("~/emergency_stop", self._estop),
                          ("~/reset", self.safety.reset),
                          ("~/calibrate", self._calibrate)):
-            self.create_service(Trigger, name, self._trigger(fn))
-        self.create_timer(1.0 / g("rate_hz").value, self.tick, clock=self.steady)
+            self.create_service(Trigger, name, self._trigger(fn), callback_group=io)
+        self.create_timer(1.0 / g("rate_hz").value, self.tick, clock=self.steady,
+                          callback_group=control)
         self.create_timer(1.0 / g("diagnostics_rate_hz").value, self.publish_diagnostics,
-                          clock=self.steady)
+                          clock=self.steady, callback_group=io)
         self.get_logger().info(
             f"hw_node: {len(busmap.buses)} buses from {busmap.source}, "
             f"{g('rate_hz').value:.0f} Hz, mode {self.safety.mode.value}")
@@ -145,7 +155,8 @@ class HwNode(Node):
     def _trigger(self, fn):
         def cb(_req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
             try:
-                resp.success, resp.message = fn()
+                with self._lock:
+                    resp.success, resp.message = fn()
             except Exception as e:  # noqa: BLE001 - a service must answer, not crash
                 resp.success, resp.message = False, f"error: {e}"
             self._flush_events()
@@ -189,7 +200,8 @@ class HwNode(Node):
             self.rejected += 1
             self.last_reject = why
             self.get_logger().error(f"/joint_commands rejected: {why}")
-            self.safety.reject_command(why)
+            with self._lock:
+                self.safety.reject_command(why)
             self._flush_events()
 
     def _parse_command(self, msg: JointState) -> str:
@@ -233,7 +245,8 @@ class HwNode(Node):
             self._cycle()
         except Exception as e:  # noqa: BLE001 - log, go safe, keep running
             self.get_logger().error(f"control cycle failed: {e!r}\n{traceback.format_exc()}")
-            self.safety._trip(f"internal error: {e!r}")
+            with self._lock:
+                self.safety._trip(f"internal error: {e!r}")
         self._flush_events()
 
     @staticmethod
@@ -246,7 +259,8 @@ class HwNode(Node):
         s = self.safety
         joints = self.spec.joints
         n = len(joints)
-        mode = s.mode
+        with self._lock:
+            mode = s.mode
         scale = getattr(self, "_scale", [1.0] * n)
         if mode == Mode.IDLE:
             r = self.driver.cycle(MODE_IDLE, [0.0] * n, [0.0] * n, [0.0] * n, [0.0] * n,
@@ -274,7 +288,8 @@ class HwNode(Node):
                                       self.merror[i],
                                       self.driver.stats(i).consecutive_failures,
                                       r.position[i], j.lower, j.upper))
-        self._scale = s.update(self._now() - self.cmd_time, health)
+        with self._lock:
+            self._scale = s.update(self._now() - self.cmd_time, health)
         msg = JointState()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.name = list(self.names)
@@ -282,12 +297,14 @@ class HwNode(Node):
         self.pub_js.publish(msg)
 
     def _flush_events(self) -> None:
-        for line in self.safety.events:
+        with self._lock:
+            events = list(self.safety.events)
+            self.safety.events.clear()
+        for line in events:
             if "-> damping" in line and "requested" not in line and "reset" not in line:
                 self.get_logger().error(line)
             else:
                 self.get_logger().info(line)
-        self.safety.events.clear()
 
     # --- diagnostics -------------------------------------------------------------------
     def publish_diagnostics(self) -> None:
@@ -367,9 +384,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"hw_node: {e}", file=sys.stderr, flush=True)
         rclpy.try_shutdown()
         return 2
+    executor = MultiThreadedExecutor(num_threads=3)
+    executor.add_node(node)
     try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         node.destroy_node()
