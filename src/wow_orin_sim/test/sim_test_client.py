@@ -10,12 +10,13 @@ from collections.abc import Callable
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
-from std_srvs.srv import Trigger
+from std_srvs.srv import SetBool, Trigger
 
 from wow_orin_description import load_robot
 
@@ -40,14 +41,21 @@ class Client:
         self.clock: list[float] = []
         self.diag: list[dict[str, str]] = []
         n = self.node
-        n.create_subscription(JointState, "/joint_states", self._on_js, qos_profile_sensor_data)
-        n.create_subscription(Imu, "/imu/data", self._on_imu, qos_profile_sensor_data)
+        # Best effort like the publisher (sensor-data QoS), but a deep queue: a test process
+        # descheduled for a few ms on a loaded machine must not drop what it is counting.
+        deep = QoSProfile(depth=500, reliability=ReliabilityPolicy.BEST_EFFORT)
+        n.create_subscription(JointState, "/joint_states", self._on_js, deep)
+        n.create_subscription(Imu, "/imu/data", self._on_imu, deep)
         n.create_subscription(Clock, "/clock", lambda m: self._add(self.clock, _sec(m.clock)),
                               QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
         n.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
+        self.odom: list[Odometry] = []
+        n.create_subscription(Odometry, "/odom", lambda m: self._add(self.odom, m), 10)
         self.cmd = n.create_publisher(JointState, "/joint_commands",
                                       QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
         self.reset_cli = n.create_client(Trigger, "/sim_node/reset")
+        self.push_cli = n.create_client(Trigger, "/sim_node/push")
+        self.pause_cli = n.create_client(SetBool, "/sim_node/pause")
         self.executor = SingleThreadedExecutor(context=self.ctx)
         self.executor.add_node(n)
         self.thread = threading.Thread(target=self.executor.spin, daemon=True)
@@ -83,12 +91,15 @@ class Client:
         m.effort = [float(x) for x in effort]
         self.cmd.publish(m)
 
-    def reset(self) -> str:
-        assert self.reset_cli.wait_for_service(timeout_sec=10.0)
-        fut = self.reset_cli.call_async(Trigger.Request())
+    def call(self, cli, request):
+        assert cli.wait_for_service(timeout_sec=10.0)
+        fut = cli.call_async(request)
         self.wait(fut.done, 10.0)
         assert fut.result().success
-        return fut.result().message
+        return fut.result()
+
+    def reset(self) -> str:
+        return self.call(self.reset_cli, Trigger.Request()).message
 
     def last_js(self) -> tuple[float, float, np.ndarray, np.ndarray, np.ndarray]:
         with self.lock:

@@ -26,6 +26,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco loads: headless rende
 
 import json  # noqa: E402
 import math  # noqa: E402
+import signal  # noqa: E402
 import sys  # noqa: E402
 import threading  # noqa: E402
 import time  # noqa: E402
@@ -42,6 +43,7 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult  # noqa:
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data  # noqa: E402
+from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from std_srvs.srv import SetBool, Trigger  # noqa: E402
@@ -143,6 +145,7 @@ class SimNode(Node):
         self.lockstep_queue: deque[np.ndarray | None] = deque()
         self.lockstep_event = threading.Event()
         self.reanchor = True
+        self.stop = threading.Event()  # set by SIGINT/SIGTERM: leave the loop, then shut down
         self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
 
         sensor = qos_profile_sensor_data
@@ -492,7 +495,7 @@ class SimNode(Node):
         period = self.s.group_dt / self.s.real_time_factor if self.s.real_time_factor > 0 else 0.0
         deadline = time.monotonic()
         idle_until = 0.0
-        while rclpy.ok():
+        while rclpy.ok() and not self.stop.is_set():
             now = time.monotonic()
             self._diagnostics(now)
             if self.paused:
@@ -573,25 +576,37 @@ class VideoRecorder:
 
 
 def _spin(executor: SingleThreadedExecutor) -> None:
-    """The callback thread; Ctrl-C (rclpy's signal handler shuts the context) ends it quietly."""
+    """The callback thread, until the executor is shut down."""
     try:
         executor.spin()
-    except ExternalShutdownException:
-        pass
+    except Exception:
+        if rclpy.ok():
+            raise
 
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
+    # Our own SIGINT/SIGTERM handling: the physics loop stops first, then the executor and
+    # the context, in that order (rclpy's handler would invalidate the context mid-publish).
+    stop = threading.Event()
+
+    def handle_signals() -> None:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda *_: stop.set())
+
+    handle_signals()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node: SimNode | None = None
     executor: SingleThreadedExecutor | None = None
     spin: threading.Thread | None = None
     code = 0
     try:
         node = SimNode()
+        node.stop = stop
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         spin = threading.Thread(target=_spin, args=(executor,), daemon=True)
         spin.start()
+        handle_signals()  # again: the middleware may have installed its own while starting
         node.run()
     except ParameterError as e:
         print(f"sim_node: error: {e}", file=sys.stderr)
@@ -599,15 +614,15 @@ def main(args: list[str] | None = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if rclpy.ok():
-            rclpy.shutdown()
         if executor is not None:
-            executor.shutdown(timeout_sec=1.0)
+            executor.shutdown(timeout_sec=2.0)
         if spin is not None:
             spin.join(timeout=2.0)
         if node is not None:
             node.close()
             node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
     return code
 
 
