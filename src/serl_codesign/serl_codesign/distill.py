@@ -120,7 +120,7 @@ def distill(run_dir: Path, design: str = "best", iterations: int | None = None, 
     with open(os.devnull, "w") as devnull, contextlib.redirect_stdout(devnull):
         runner = DistillationRunner(env, copy.deepcopy(cfg), log_dir=str(out_dir / "tensorboard"), device="cpu")
         runner.load(str(run_dir / "teacher.pt"))
-    n_it = iterations or {"smoke": 3, "cpu": 250, "paper": 2000}[preset.name]
+    n_it = iterations or {"smoke": 3, "cpu": 150, "paper": 1500}[preset.name]
     t0 = time.time()
     log = (out_dir / "rsl_rl.log").open("w")
     chunk = 10
