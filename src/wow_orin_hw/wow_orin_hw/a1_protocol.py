@@ -10,6 +10,7 @@ subclass of `A1ProtocolError` (a `ValueError`), never anything else.
 
 from __future__ import annotations
 
+import array
 import binascii
 import struct
 from typing import NamedTuple
@@ -104,6 +105,94 @@ def crc32_core_reference(data: bytes, words: int) -> int:
 
 
 _VALID_IDS = frozenset((*MOTOR_IDS, BROADCAST_ID))
+
+# --- hot-path codec (used by the bus once per motor per cycle) -----------------------------
+# The STM32 CRC of a packet followed by its own CRC word is 0 (non-reflected, no xorout), so
+# a reply is checked without computing and comparing: its 18 CRC words plus the stored CRC
+# are copied, bit-reversed per byte (`translate`, commutes with the copy), byte-swapped per
+# word (`array.byteswap`), and zlib's reflected CRC of that must be 0 ^ 0xFFFFFFFF.
+_CRC_OK = 0xFFFFFFFF
+_crc32 = binascii.crc32
+_CMD_HEAD = _CMD  # pack_into target layout, 30 bytes, then the CRC at offset 30
+_CMD_CRC_AT = 30
+_U32 = struct.Struct("<I")
+# The fields the driver needs from a reply: id, mode, temperature, MError, T, W, Pos.
+_FB_HOT = struct.Struct("<2xBxBxbB4xhh4x2x4x4xi")
+
+
+class CommandEncoder:
+    """Encodes commands into one preallocated 34-byte buffer (no per-call allocation
+    beyond the CRC scratch); `encode` returns that buffer, valid until the next call.
+
+    Same values, clamping, truncation and errors as `MotorCommand.pack()`.
+    """
+
+    __slots__ = ("buf", "_words", "_wbytes")
+
+    def __init__(self) -> None:
+        self.buf = bytearray(COMMAND_SIZE)
+        self._words = array.array("I", bytes(4 * _CMD_CRC_WORDS))
+        self._wbytes = memoryview(self._words).cast("B")
+
+    def encode(self, motor_id: int, mode: int, tau: float, dq: float, q: float, kp: float,
+               kd: float) -> bytearray:
+        """Encode into `self.buf` (34 bytes with CRC) and return it."""
+        if motor_id not in _VALID_IDS:
+            raise CommandValueError(f"motor id {motor_id!r} is not 0, 1, 2 or 0xBB")
+        if mode not in MODES:
+            raise CommandValueError(f"mode {mode!r} is not one of {MODES}")
+        t, w, p, kp_, kw = (tau * TAU_SCALE, dq * DQ_SCALE, q * POS_SCALE, kp * KP_SCALE,
+                            kd * KD_SCALE)
+        if (t - t) != 0.0 or (w - w) != 0.0 or (p - p) != 0.0 or (kp_ - kp_) != 0.0 \
+                or (kw - kw) != 0.0:
+            raise CommandValueError(f"non-finite command value in {(tau, dq, q, kp, kd)}")
+        buf = self.buf
+        _CMD_HEAD.pack_into(
+            buf, 0, 0xFE, 0xEE, motor_id, 0, mode, 0xFF, 0, 0, 0,
+            int(-_I16 if t < -_I16 else _I16 if t > _I16 else t),
+            int(-_I16 if w < -_I16 else _I16 if w > _I16 else w),
+            int(-_I32 if p < -_I32 else _I32 if p > _I32 else p),
+            int(0 if kp_ < 0 else _I16 if kp_ > _I16 else kp_),
+            int(0 if kw < 0 else _I16 if kw > _I16 else kw),
+            0, 0, 0)
+        wb = self._wbytes
+        wb[:] = buf[:28].translate(_BITREV)
+        self._words.byteswap()
+        reg = _crc32(wb) ^ 0xFFFFFFFF
+        _U32.pack_into(buf, _CMD_CRC_AT, (_REV16[reg & 0xFFFF] << 16) | _REV16[reg >> 16])
+        return buf
+
+
+class FeedbackChecker:
+    """Validates a 78-byte reply in place (header, CRC, id) without building anything."""
+
+    __slots__ = ("_words", "_wbytes")
+
+    def __init__(self) -> None:
+        self._words = array.array("I", bytes(4 * (_FB_CRC_WORDS + 1)))
+        self._wbytes = memoryview(self._words).cast("B")
+
+    def crc_ok(self, data: bytes | bytearray) -> bool:
+        """True if the stored CRC (bytes 74..77) matches words 0..17 of a 78-byte reply."""
+        t = data.translate(_BITREV)
+        wb = self._wbytes
+        wb[:72] = t[:72]
+        wb[72:] = t[74:78]
+        self._words.byteswap()
+        return _crc32(wb) == _CRC_OK
+
+    @staticmethod
+    def hot_fields(data: bytes | bytearray) -> tuple[int, int, int, int, int, int, int]:
+        """(motor_id, mode, temperature, error, t_raw, w_raw, pos_raw) of a checked reply."""
+        return _FB_HOT.unpack_from(data)
+
+
+def feedback_from_checked(data: bytes | bytearray) -> MotorFeedback:
+    """MotorFeedback of a reply already checked (FeedbackChecker.crc_ok, header, id)."""
+    return _tuple_new(MotorFeedback, _FB.unpack_from(data))
+
+
+_tuple_new = tuple.__new__
 
 
 def _fix(value: float, scale: float, lo: int, hi: int) -> int:

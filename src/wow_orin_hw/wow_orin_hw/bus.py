@@ -11,17 +11,22 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 from wow_orin_hw.a1_protocol import (
     FEEDBACK_SIZE,
     HEADER,
     A1ProtocolError,
+    CommandEncoder,
     CrcError,
+    FeedbackChecker,
     HeaderError,
     MotorCommand,
     MotorFeedback,
     PacketLengthError,
+    feedback_from_checked,
 )
 from wow_orin_hw.config import BusConfig
 from wow_orin_hw.transport import Transport, TransportError
@@ -36,7 +41,7 @@ IO_ERROR = "io_error"
 FAILURES = (TIMEOUT, SHORT, CRC, HEADER_ERR, ID_MISMATCH, IO_ERROR)
 
 
-@dataclass
+@dataclass(slots=True)
 class MotorStats:
     """Counters of one motor since start; `consecutive_failures` counts whole cycles in
     which every attempt failed (what the safety layer watches)."""
@@ -73,17 +78,30 @@ class MotorStats:
 @dataclass
 class BusWorker:
     """The motors of one bus and their counters; `poll` runs one cycle on the caller's
-    thread, `BusSet` runs it on the bus's own thread."""
+    thread, `BusSet` runs it on the bus's own thread.
+
+    Hot path (a good reply, the usual case): one write, one poll, one readv into a
+    preallocated buffer, an in-place CRC check, one MotorFeedback built; no logging, no
+    string formatting, plain counters. Anything else (timeout, short, garbage, CRC, stray
+    reply) goes through the general path with the bytes already read pushed back, so it is
+    classified exactly as before.
+    """
 
     config: BusConfig
     transport: Transport
     stats: dict[int, MotorStats] = field(default_factory=dict)
     cpu_s: float = 0.0  # thread CPU time of the last poll (driver's own time, no waiting)
+    thread_cpu_s: float = 0.0  # the bus thread's whole CPU per cycle (BusSet, parallel)
     _packed: dict[int, tuple[MotorCommand, bytes]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         for m in self.config.motors:
             self.stats.setdefault(m.id, MotorStats())
+        self._reply = bytearray(FEEDBACK_SIZE)
+        self._checker = FeedbackChecker()
+        self._encoder = CommandEncoder()
+        self._last_values: dict[int, tuple[int, float, float, float, float, float]] = {}
+        self._packets: dict[int, bytes] = {}
 
     def poll(self, commands: dict[int, MotorCommand]) -> dict[int, MotorFeedback | None]:
         t0 = time.thread_time()
@@ -91,46 +109,106 @@ class BusWorker:
         self.cpu_s = time.thread_time() - t0
         return out
 
+    def poll_values(self, motor_ids: list[int], values: list[tuple[int, float, float, float,
+                                                                      float, float]]
+                    ) -> list[MotorFeedback | None]:
+        """`poll` without MotorCommand objects: per motor (mode, tau, dq, q, kp, kd) in
+        protocol units; a motor whose values did not change reuses its last packet."""
+        t0 = time.thread_time()
+        last, packets = self._last_values, self._packets
+        out = []
+        for mid, v in zip(motor_ids, values, strict=True):
+            packet = packets.get(mid)
+            if packet is None or last.get(mid) != v:
+                packet = bytes(self._encoder.encode(mid, *v))
+                packets[mid] = packet
+                last[mid] = v
+            out.append(self._exchange(mid, packet))
+        self.cpu_s = time.thread_time() - t0
+        return out
+
     def exchange(self, cmd: MotorCommand) -> MotorFeedback | None:
         """Send one command, return its validated reply or None after all retries."""
-        st = self.stats[cmd.motor_id]
-        st.exchanges += 1
         last = self._packed.get(cmd.motor_id)
         if last is not None and last[0] == cmd:
             packet = last[1]  # same command as last cycle (policy runs slower than the loop)
         else:
             packet = cmd.pack()
             self._packed[cmd.motor_id] = (cmd, packet)
+        return self._exchange(cmd.motor_id, packet)
+
+    def _exchange(self, motor_id: int, packet: bytes) -> MotorFeedback | None:
+        st = self.stats[motor_id]
+        st.exchanges += 1
         tr = self.transport
         timeout = self.config.reply_timeout_s
-        for attempt in range(1 + self.config.retries):
+        # Attempt 0, fast path.
+        start = time.monotonic()
+        try:
+            n = tr.exchange_into(packet, self._reply, timeout)
+        except TransportError as e:
+            fb, outcome, detail = None, IO_ERROR, str(e)
+        else:
+            reply = self._reply
+            if (n == FEEDBACK_SIZE and reply[0] == 0xFE and reply[1] == 0xEE
+                    and reply[2] == motor_id and self._checker.crc_ok(reply)):
+                st.ok += 1
+                if st.consecutive_failures:
+                    st.consecutive_failures = 0
+                if st.last_outcome is not OK:
+                    st.last_outcome = OK
+                return feedback_from_checked(reply)
+            if n < 0:  # no fast path on this transport (CAN): the general one
+                return self._exchange_general(st, motor_id, packet, timeout, 0)
+            if n:
+                tr.unread(bytes(reply[:n]))
+            try:
+                fb, outcome, detail = self._receive(motor_id, start + timeout, st)
+            except TransportError as e:
+                fb, outcome, detail = None, IO_ERROR, str(e)
+        if fb is not None:
+            self._ok(st)
+            return fb
+        self._failed(st, outcome, detail)
+        return self._exchange_general(st, motor_id, packet, timeout, 1)
+
+    def _ok(self, st: MotorStats) -> None:
+        st.ok += 1
+        st.consecutive_failures = 0
+        st.last_outcome = OK
+
+    def _failed(self, st: MotorStats, outcome: str, detail: str) -> None:
+        st.count(outcome)
+        st.last_outcome, st.last_error = outcome, detail
+        try:
+            self.transport.discard_input()
+        except (OSError, ValueError):
+            pass
+
+    def _exchange_general(self, st: MotorStats, motor_id: int, packet: bytes,
+                          timeout: float, first: int) -> MotorFeedback | None:
+        """Attempts `first` .. `retries` with send / receive (retries, CAN)."""
+        tr = self.transport
+        for attempt in range(first, 1 + self.config.retries):
             if attempt:
                 st.retries += 1
             try:
                 tr.send(packet)
-                fb, outcome, detail = self._receive(cmd.motor_id, timeout, st)
+                fb, outcome, detail = self._receive(motor_id, time.monotonic() + timeout, st)
             except TransportError as e:
                 fb, outcome, detail = None, IO_ERROR, str(e)
             if fb is not None:
-                st.ok += 1
-                st.consecutive_failures = 0
-                st.last_outcome = OK
+                self._ok(st)
                 return fb
-            st.count(outcome)
-            st.last_outcome, st.last_error = outcome, detail
-            try:
-                tr.discard_input()
-            except (OSError, ValueError):
-                pass
+            self._failed(st, outcome, detail)
         st.consecutive_failures += 1
         return None
 
-    def _receive(self, motor_id: int, timeout: float,
+    def _receive(self, motor_id: int, deadline: float,
                  st: MotorStats) -> tuple[MotorFeedback | None, str, str]:
         tr = self.transport
-        deadline = time.monotonic() + timeout
-        outcome, detail = TIMEOUT, f"no reply within {timeout * 1e3:.1f} ms"
-        remaining = timeout
+        outcome, detail = TIMEOUT, ""
+        remaining = deadline - time.monotonic()
         while remaining > 0.0:
             frame = tr.receive(FEEDBACK_SIZE, remaining)
             if not frame:
@@ -155,6 +233,8 @@ class BusWorker:
             st.stray_replies += 1
             outcome, detail = ID_MISMATCH, f"reply from id {fb.motor_id}, expected {motor_id}"
             remaining = deadline - time.monotonic()
+        if outcome == TIMEOUT:
+            detail = f"no reply within {self.config.reply_timeout_s * 1e3:.1f} ms"
         return None, outcome, detail
 
 
@@ -169,13 +249,15 @@ class BusSet:
     def __init__(self, workers: list[BusWorker], parallel: bool = True) -> None:
         self.workers = workers
         self.parallel = parallel and len(workers) > 1
-        self._commands: list[dict[int, MotorCommand]] = [{} for _ in workers]
-        self._results: list[dict[int, MotorFeedback | None]] = [{} for _ in workers]
+        self._jobs: list[tuple[Callable[..., Any], tuple[Any, ...]]] = [
+            (dict, ()) for _ in workers]
+        self._results: list[Any] = [None for _ in workers]
         self._busy = [False] * len(workers)
         self._stop = False
         self._go = [threading.Lock() for _ in workers]
         self._done = [threading.Lock() for _ in workers]
         self._threads: list[threading.Thread] = []
+        self._budget = self.budget_s()
         if self.parallel:
             for i, w in enumerate(workers):
                 self._go[i].acquire()
@@ -192,42 +274,66 @@ class BusSet:
 
     def _run(self, i: int) -> None:
         w = self.workers[i]
+        go, done = self._go[i], self._done[i]
+        clock = time.thread_time
+        t_prev = clock()
         while True:
-            self._go[i].acquire()
+            go.acquire()
             if self._stop:
                 return
+            fn, args = self._jobs[i]
             try:
-                self._results[i] = w.poll(self._commands[i])
+                self._results[i] = fn(*args)
             except Exception as e:  # noqa: BLE001 - a bus thread must never die silently
-                self._results[i] = dict.fromkeys(self._commands[i])
-                for mid in self._commands[i]:
-                    w.stats[mid].last_error = f"bus thread error: {e!r}"
-            self._done[i].release()
+                self._results[i] = None
+                for st in w.stats.values():
+                    st.last_error = f"bus thread error: {e!r}"
+            now = clock()
+            w.thread_cpu_s = now - t_prev  # everything since the last cycle, wake-up included
+            t_prev = now
+            done.release()
+
+    def _dispatch(self, jobs: list[tuple[Callable[..., Any], tuple[Any, ...]]]) -> list[Any]:
+        """Run one job per bus (in parallel); None for a bus that failed or is still busy."""
+        if not self.parallel:
+            return [fn(*args) for fn, args in jobs]
+        busy, go, done = self._busy, self._go, self._done
+        started = [False] * len(jobs)
+        for i, job in enumerate(jobs):
+            if busy[i]:
+                continue
+            self._jobs[i] = job
+            go[i].release()
+            started[i] = True
+        results: list[Any] = [None] * len(jobs)
+        for i in range(len(jobs)):
+            if busy[i] and done[i].acquire(blocking=False):
+                busy[i] = False  # finished late: usable again next cycle
+            if not started[i]:
+                continue
+            if done[i].acquire(timeout=self._budget):
+                results[i] = self._results[i]
+            else:
+                busy[i] = True
+        return results
 
     def cycle(self, commands: list[dict[int, MotorCommand]]
               ) -> list[dict[int, MotorFeedback | None]]:
         """Poll every bus once; per bus a dict motor id -> feedback (None: failed)."""
-        if not self.parallel:
-            return [w.poll(c) for w, c in zip(self.workers, commands, strict=True)]
-        started = []
-        for i, c in enumerate(commands):
-            if self._busy[i]:
-                continue
-            self._commands[i] = c
-            self._go[i].release()
-            started.append(i)
-        out: list[dict[int, MotorFeedback | None]] = [dict.fromkeys(c) for c in commands]
-        budget = self.budget_s()
-        for i in range(len(commands)):
-            if self._busy[i] and self._done[i].acquire(blocking=False):
-                self._busy[i] = False  # finished late: usable again next cycle
-            if i not in started:
-                continue
-            if self._done[i].acquire(timeout=budget):
-                out[i] = self._results[i]
-            else:
-                self._busy[i] = True
-        return out
+        res = self._dispatch([(w.poll, (c,)) for w, c in zip(self.workers, commands,
+                                                             strict=True)])
+        return [r if r is not None else dict.fromkeys(c) for r, c in zip(res, commands,
+                                                                          strict=True)]
+
+    def cycle_values(self, motor_ids: list[list[int]],
+                     values: list[list[tuple[int, float, float, float, float, float]]]
+                     ) -> list[list[MotorFeedback | None]]:
+        """`cycle` in the hot-path form (`BusWorker.poll_values`): per bus a list of
+        feedback in the order of its motor ids (None: failed)."""
+        res = self._dispatch([(w.poll_values, (m, v)) for w, m, v in
+                              zip(self.workers, motor_ids, values, strict=True)])
+        return [r if r is not None else [None] * len(m) for r, m in zip(res, motor_ids,
+                                                                        strict=True)]
 
     def close(self) -> None:
         self._stop = True

@@ -14,11 +14,19 @@ from dataclasses import dataclass, field
 from wow_orin_description.robot import RobotSpec
 
 from wow_orin_description import load_robot
-from wow_orin_hw.a1_protocol import MODE_FOC, MODE_IDLE, MotorCommand, MotorFeedback
+from wow_orin_hw.a1_protocol import (
+    DQ_SCALE,
+    MODE_FOC,
+    MODE_IDLE,
+    POS_SCALE,
+    TAU_SCALE,
+    MotorFeedback,
+)
 from wow_orin_hw.bus import BusSet, BusWorker, MotorStats
 from wow_orin_hw.config import BusConfig, BusMap
 from wow_orin_hw.transmission import JointDrive
 from wow_orin_hw.transport import Transport, open_transport
+from wow_orin_hw.units import KD_FACTOR, KP_FACTOR
 
 NAN = float("nan")
 
@@ -72,6 +80,24 @@ class A1Driver:
         self._pos = [NAN] * n
         self._vel = [NAN] * n
         self._eff = [NAN] * n
+        self._build_fast()
+
+    def _build_fast(self) -> None:
+        """Per-bus motor id lists, each joint's (bus, position) and its conversion
+        coefficients, so a cycle builds no MotorCommand / RotorCommand / OutputState.
+        The arithmetic is `JointDrive.to_rotor` / `from_rotor` operation for operation, so
+        the values are bit-identical."""
+        self._bus_ids: list[list[int]] = [[] for _ in self.busmap.buses]
+        self._where: list[tuple[int, int]] = []
+        for bi, mid in self.slots:
+            self._where.append((bi, len(self._bus_ids[bi])))
+            self._bus_ids[bi].append(mid)
+        self._coef = []
+        for d in self.drives:
+            r, s, g = d.ratio, d.direction, d.gear
+            self._coef.append((s * r, d.offset, g, s, r, r * r, g * g))
+        self._idle = [[(MODE_IDLE, 0.0, 0.0, 0.0, 0.0, 0.0)] * len(ids)
+                      for ids in self._bus_ids]
 
     def stats(self, joint_index: int) -> MotorStats:
         bi, mid = self.slots[joint_index]
@@ -83,35 +109,44 @@ class A1Driver:
         self.drives = [JointDrive(d.joint, d.gear, d.direction,
                                   float(offsets.get(d.joint.name, d.offset)))
                        for d in self.drives]
+        self._build_fast()
 
     def cycle(self, mode: int, q: Sequence[float], dq: Sequence[float], tau: Sequence[float],
               kp: Sequence[float], kd: Sequence[float]) -> CycleResult:
         """Send one joint-side command to every motor (mode MODE_IDLE ignores the values)
-        and return the joint states from the replies."""
+        and return the joint states from the replies.
+
+        `cpu_s` is all the CPU this cycle cost the driver: this thread from entry to return
+        (conversions, hand-off to the bus threads) plus each bus thread's whole CPU since
+        its previous cycle (wake-up, encode, syscalls, decode, counters, hand-back)."""
         w0 = time.perf_counter()
         c0 = time.thread_time()
-        per_bus: list[dict[int, MotorCommand]] = [{} for _ in self.buses.workers]
-        for i, (bi, mid) in enumerate(self.slots):
-            if mode == MODE_FOC:
-                r = self.drives[i].to_rotor(q[i], dq[i], tau[i], kp[i], kd[i])
-                per_bus[bi][mid] = MotorCommand(mid, MODE_FOC, r.tau, r.dq, r.q, r.kp, r.kd)
-            else:
-                per_bus[bi][mid] = MotorCommand(mid, MODE_IDLE)
-        c1 = time.thread_time()
-        replies = self.buses.cycle(per_bus)
-        c2 = time.thread_time()
+        if mode == MODE_FOC:
+            per_bus: list[list[tuple[int, float, float, float, float, float]]] = [
+                [None] * len(ids) for ids in self._bus_ids]  # type: ignore[list-item]
+            kpf, kdf = KP_FACTOR, KD_FACTOR
+            for i, (sr, o, g, s, r, rr, g2) in enumerate(self._coef):
+                bi, k = self._where[i]
+                # = output_to_rotor(*JointDrive.joint_to_output(...), gear)
+                per_bus[bi][k] = (MODE_FOC, s * tau[i] / r / g, sr * dq[i] * g,
+                                  (sr * q[i] + o) * g, kp[i] / rr / g2 / kpf,
+                                  kd[i] / rr / g2 * kdf)
+        else:
+            per_bus = self._idle
+        replies = self.buses.cycle_values(self._bus_ids, per_bus)
         feedback: list[MotorFeedback | None] = []
         pos, vel, eff = self._pos, self._vel, self._eff
-        for i, (bi, mid) in enumerate(self.slots):
-            fb = replies[bi].get(mid)
+        for i, (_sr, o, g, s, r, _rr, _g2) in enumerate(self._coef):
+            bi, k = self._where[i]
+            fb = replies[bi][k]
             feedback.append(fb)
-            if fb is not None:
-                pos[i], vel[i], eff[i] = self.drives[i].from_rotor(fb.q, fb.dq, fb.tau)
-        cpu = (c1 - c0) + (time.thread_time() - c2)
+            if fb is not None:  # = JointDrive.from_rotor(fb.q, fb.dq, fb.tau)
+                pos[i] = s * (fb.pos_raw / POS_SCALE / g - o) / r
+                vel[i] = s * (fb.w_raw / DQ_SCALE / g) / r
+                eff[i] = s * (fb.t_raw / TAU_SCALE * g) * r
+        cpu = time.thread_time() - c0
         if self.buses.parallel:
-            cpu += sum(w.cpu_s for w in self.buses.workers)
-        else:
-            cpu += c2 - c1
+            cpu += sum(w.thread_cpu_s for w in self.buses.workers)
         return CycleResult(list(pos), list(vel), list(eff), feedback, cpu,
                            time.perf_counter() - w0)
 

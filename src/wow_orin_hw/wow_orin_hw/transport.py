@@ -55,6 +55,13 @@ class Transport(ABC):
         """Push bytes back in front of the input (resync after a false header)."""
         raise NotImplementedError
 
+    def exchange_into(self, packet: bytes | bytearray, reply: bytearray,
+                      timeout: float) -> int:
+        """Hot path: send `packet`, read up to len(reply) bytes into `reply`; the count,
+        0 on timeout, or -1 when this transport has no fast path (use send / receive).
+        Bytes that do not form a packet are for `unread` and `receive` to sort out."""
+        return -1
+
     @abstractmethod
     def close(self) -> None: ...
 
@@ -67,6 +74,7 @@ class FdTransport(Transport):
         self._buf = bytearray()
         self._poll = select.poll()
         self._poll.register(fd, select.POLLIN)
+        self._iov: tuple[bytearray] = (bytearray(),)
 
     def fileno(self) -> int:
         return self._fd
@@ -76,6 +84,35 @@ class FdTransport(Transport):
         while view:
             n = os.write(self._fd, view)
             view = view[n:]
+
+    def exchange_into(self, packet: bytes | bytearray, reply: bytearray,
+                      timeout: float) -> int:
+        """One write, one poll (the reply is not there yet right after the write: the
+        motor needs a wire round trip, so reading first would only add an EAGAIN), one
+        readv of exactly the reply size into the caller's buffer (no allocation)."""
+        if self._buf:
+            return -1  # pushed-back bytes pending: the general path handles them
+        fd = self._fd
+        n = os.write(fd, packet)
+        if n != len(packet):  # a full output buffer: finish it the general way
+            self.send(packet[n:])
+        try:
+            if not self._poll.poll(max(1, int(timeout * 1000 + 0.999))):
+                return 0
+            n = os.readv(fd, self._iov_for(reply))
+        except BlockingIOError:
+            return 0  # spurious wake-up: nothing read, the caller waits the general way
+        except OSError as e:  # EIO: the other side of a pty went away
+            raise TransportError(f"read failed: {e}") from e
+        if not n:
+            raise TransportError("end of file on the bus")
+        return n
+
+    def _iov_for(self, reply: bytearray) -> tuple[bytearray]:
+        iov = self._iov
+        if iov[0] is not reply:
+            iov = self._iov = (reply,)
+        return iov
 
     def receive(self, size: int, timeout: float) -> bytes:
         buf = self._buf
