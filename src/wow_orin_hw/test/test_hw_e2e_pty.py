@@ -191,3 +191,34 @@ def test_emergency_stop_latches_until_reset_and_calibration_writes(rig: Rig) -> 
     rig.wait(lambda: all(math.isclose(p, w, abs_tol=1e-3) for p, w in
                          zip(rig.joint_state.position, pose, strict=True)),
              what="joint states at the calibration pose")
+
+
+def test_damping_request_on_joint_commands_damps_until_activate(rig: Rig) -> None:
+    """The policy/sim convention: names, EMPTY position, all-zero velocity -> damping; later
+    normal commands do not re-activate; ~/activate does (refused right after the request)."""
+    from sensor_msgs.msg import JointState
+
+    rig.activate()
+    rig.streaming = False
+    req = JointState()
+    req.name = SPEC.joint_names  # what policy_node.damping_request publishes
+    req.velocity = [0.0] * SPEC.num_joints
+    rig.pub.publish(req)
+    rig.wait_mode("damping", "after a damping request")
+    assert rig.controller["reason"] == "damping requested by /joint_commands", rig.controller
+    before = int(rig.controller["rejected_commands"])
+
+    def all_damped() -> bool:
+        m = rig.emu_state()["motors"]
+        return all(m[k]["last_command"]["kp"] == 0.0 and m[k]["last_command"]["kd"] > 0
+                   and m[k]["last_command"]["mode"] == 10 for k in rig.motor_keys())
+
+    rig.wait(all_damped, what="damping commands at every motor")
+    assert rig.call("activate").success is False  # the last command was the request
+    rig.streaming = True  # normal commands again: still damping, until ~/activate
+    rig.wait(lambda: int(rig.controller["damping_requests"]) >= 1, what="request counted")
+    rig.spin(1.0)
+    assert rig.mode() == "damping"
+    assert int(rig.controller["rejected_commands"]) == before  # a request is no rejection
+    rig.wait(lambda: rig.call("activate").success, what="activation after the request")
+    rig.wait_mode("active")

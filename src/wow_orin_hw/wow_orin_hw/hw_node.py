@@ -3,7 +3,10 @@
 Publishes /joint_states (9 actuated joints, joint side, sensor-data QoS) and /diagnostics;
 subscribes /joint_commands (position / velocity targets, effort feed-forward; reliable).
 Services (std_srvs/Trigger): ~/idle, ~/damping, ~/activate, ~/emergency_stop, ~/reset,
-~/calibrate. The control loop runs on a steady-clock timer (hardware time does not stop
+~/calibrate. A damping request on /joint_commands (the policy and sim convention: names,
+EMPTY position, all-zero velocity, effort empty or zero) drops active to damping; the robot
+stays there until ~/activate, which is refused while the last command was such a request.
+The control loop runs on a steady-clock timer (hardware time does not stop
 with /clock); message stamps use the node clock, so use_sim_time is honoured. The
 watchdog also uses the steady clock: a stalled /clock must not disable it.
 """
@@ -36,6 +39,7 @@ from wow_orin_hw.safety import Mode, MotorHealth, Safety, SafetyConfig
 from wow_orin_hw.transport import TransportError
 
 NAN = float("nan")
+_DAMPING = "\0damping request"  # _parse_command's marker (never a rejection reason)
 
 
 def _default_bus_config() -> str:
@@ -110,6 +114,8 @@ class HwNode(Node):
         self.cmd_time = -math.inf  # steady seconds of the last valid command
         self.rejected = 0
         self.last_reject = ""
+        self.damping_requests = 0
+        self.last_was_damping_request = False
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.loop_period: list[float] = []
         self.cycle_cpu: list[float] = []
@@ -167,6 +173,8 @@ class HwNode(Node):
         return self._now() - self.cmd_time <= self.safety.config.watchdog_timeout_s
 
     def _request(self, mode: Mode) -> tuple[bool, str]:
+        if mode == Mode.ACTIVE and self.last_was_damping_request:
+            return False, "the last /joint_commands was a damping request: send commands first"
         return self.safety.request(mode, self._command_fresh())
 
     def _estop(self) -> tuple[bool, str]:
@@ -196,7 +204,13 @@ class HwNode(Node):
             why = self._parse_command(msg)
         except Exception as e:  # noqa: BLE001 - bad input must never crash the node
             why = f"unreadable message: {e!r}"
-        if why:
+        if why == _DAMPING:
+            with self._lock:
+                self.damping_requests += 1
+                self.last_was_damping_request = True
+                self.safety.command_damping()
+            self._flush_events()
+        elif why:
             self.rejected += 1
             self.last_reject = why
             self.get_logger().error(f"/joint_commands rejected: {why}")
@@ -208,6 +222,10 @@ class HwNode(Node):
         n = len(self.names)
         names = list(msg.name)
         pos = list(msg.position)
+        vel = list(msg.velocity)
+        if names and not pos and len(vel) == len(names) and not any(vel) \
+                and (not msg.effort or (len(msg.effort) == len(names) and not any(msg.effort))):
+            return _DAMPING  # damping request (policy_node.damping_request)
         if not names:
             if len(pos) != n:
                 return f"no names and {len(pos)} positions (expected {n} in table order)"
@@ -222,7 +240,7 @@ class HwNode(Node):
                 return f"joints missing: {missing}"
             where = {name: k for k, name in enumerate(names)}
             order = [where[j] for j in self.names]
-        vel, eff = list(msg.velocity), list(msg.effort)
+        eff = list(msg.effort)
         for label, arr in (("velocity", vel), ("effort", eff)):
             if arr and len(arr) != len(pos):
                 return f"{len(arr)} {label} values for {len(pos)} positions"
@@ -233,6 +251,7 @@ class HwNode(Node):
             return "NaN or inf in the command"
         self.cmd_q, self.cmd_dq, self.cmd_tau = q, dq, tau
         self.cmd_time = self._now()
+        self.last_was_damping_request = False
         return ""
 
     # --- control loop ------------------------------------------------------------------
@@ -342,6 +361,7 @@ class HwNode(Node):
                       kv("driver_cpu_max_ms", f"{cpu[1]:.3f}"),
                       kv("command_age_s", f"{self._now() - self.cmd_time:.3f}"),
                       kv("rejected_commands", self.rejected),
+                      kv("damping_requests", self.damping_requests),
                       kv("last_rejected", self.last_reject)]
         arr.status.append(top)
         for i, name in enumerate(self.names):

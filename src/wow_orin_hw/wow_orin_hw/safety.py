@@ -15,6 +15,8 @@ from enum import StrEnum
 
 from wow_orin_hw.a1_protocol import MERROR_OVERHEAT
 
+DAMPING_REQUESTED = "damping requested by /joint_commands"
+
 
 class Mode(StrEnum):
     IDLE = "idle"
@@ -102,6 +104,14 @@ class Safety:
         self.estop = False
         self._set(Mode.DAMPING, "reset")
         return True, "reset: damping"
+
+    def command_damping(self) -> bool:
+        """A damping request on /joint_commands: active -> damping (True). Idle stays idle
+        (a topic never energises limp motors) and damping stays damping (False)."""
+        if self.mode == Mode.ACTIVE:
+            self._set(Mode.DAMPING, DAMPING_REQUESTED)
+            return True
+        return False
 
     def reject_command(self, why: str) -> None:
         """A malformed /joint_commands message (NaN, wrong names or sizes)."""
