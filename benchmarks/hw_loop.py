@@ -3,11 +3,16 @@
 
 1. Codec: MotorCommand.pack and MotorFeedback.unpack per second (single thread).
 2. Cycle: the 9-motor driver (3 pty buses, one thread each, as on the robot) against the
-   a1_emulator in a separate process. The driver's own time per cycle is the CPU time of
-   the bus threads (encode, write, read, decode, counters; blocking waits excluded, since a
-   blocked thread uses no CPU) plus the main thread's joint <-> rotor bookkeeping. It is
-   compared with the cycle's wire time at 4.8 Mbaud: 3 motors x (34 + 78) bytes x 10 bits
-   per bus (buses run in parallel) = 3 x 233 us.
+   a1_emulator in a separate process, with a new command every cycle (every packet freshly
+   encoded: the worst case). The driver's own time per cycle is `CycleResult.cpu_s`: the
+   calling thread's CPU for the whole cycle (joint <-> rotor, hand-off) plus each bus
+   thread's whole CPU since its previous cycle (wake-up, encode, write, poll, read, CRC,
+   decode, counters; a blocked wait costs no CPU). It is compared with the cycle's wire
+   time at 4.8 Mbaud: 3 motors x (34 + 78) bytes x 10 bits per bus (buses in parallel)
+   = 3 x 233 us. A second, instrumented pass splits it: syscalls (write + poll + readv of
+   the emulated pty link), codec (encode, CRC check, decode) and the rest (bookkeeping,
+   thread hand-off, interpreter), and the fraction is given with and without the pty
+   syscalls.
 
 Usage: python benchmarks/hw_loop.py [--json] [--cycles N]
 """
@@ -18,6 +23,7 @@ import argparse
 import json
 import os
 import platform
+import resource
 import select
 import statistics
 import subprocess
@@ -26,9 +32,20 @@ import tempfile
 import time
 from pathlib import Path
 
-from wow_orin_hw.a1_protocol import COMMAND_SIZE, FEEDBACK_SIZE, MODE_FOC, MotorCommand, MotorFeedback
+from wow_orin_hw.a1_protocol import (
+    COMMAND_SIZE,
+    FEEDBACK_SIZE,
+    MODE_FOC,
+    CommandEncoder,
+    FeedbackChecker,
+    MotorCommand,
+    MotorFeedback,
+    feedback_from_checked,
+)
 from wow_orin_hw.config import load_bus_map
 from wow_orin_hw.driver import A1Driver
+
+from wow_orin_hw import a1_protocol, bus, transport
 
 BAUD = 4_800_000
 MOTORS_PER_BUS = 3
@@ -49,9 +66,69 @@ def bench_codec(n: int) -> dict[str, float]:
             MotorFeedback.unpack(reply)
         t2 = time.perf_counter()
         best_pack, best_unpack = min(best_pack, t1 - t0), min(best_unpack, t2 - t1)
+    enc, chk = CommandEncoder(), FeedbackChecker()
+    buf = bytearray(reply)
+    best_enc = best_dec = float("inf")
+    for _ in range(3):  # the bus's hot path: encode into a buffer, check in place, build
+        t0 = time.perf_counter()
+        for _ in range(n):
+            enc.encode(1, MODE_FOC, 1.5, -3.25, 2.0, 0.1, 3.0)
+        t1 = time.perf_counter()
+        for _ in range(n):
+            if chk.crc_ok(buf):
+                feedback_from_checked(buf)
+        t2 = time.perf_counter()
+        best_enc, best_dec = min(best_enc, t1 - t0), min(best_dec, t2 - t1)
     return {"pack_per_s": n / best_pack, "unpack_per_s": n / best_unpack,
             "packets_per_s": 2 * n / (best_pack + best_unpack),
-            "pack_us": best_pack / n * 1e6, "unpack_us": best_unpack / n * 1e6}
+            "pack_us": best_pack / n * 1e6, "unpack_us": best_unpack / n * 1e6,
+            "hot_encode_us": best_enc / n * 1e6, "hot_decode_us": best_dec / n * 1e6,
+            "hot_packets_per_s": 2 * n / (best_enc + best_dec)}
+
+
+class _Split:
+    """Instrumented pass: thread CPU of the transport syscalls and of the codec calls."""
+
+    def __init__(self) -> None:
+        self.sys_s = 0.0
+        self.codec_s = 0.0
+        self.calls = 0
+        self._saved: list[tuple[object, str, object]] = []
+
+    def install(self) -> None:
+        clock = time.thread_time
+        split = self
+
+        def patch(owner: object, name: str, attr: str) -> None:
+            orig = getattr(owner, name)
+            self._saved.append((owner, name, orig))
+
+            def timed(*a: object, **k: object) -> object:
+                t0 = clock()
+                try:
+                    return orig(*a, **k)
+                finally:
+                    setattr(split, attr, getattr(split, attr) + clock() - t0)
+            setattr(owner, name, timed)
+
+        orig_x = transport.FdTransport.exchange_into
+
+        def exchange_into(tr, packet, reply, timeout):  # noqa: ANN001, ANN202
+            # The syscalls only (the Python around them counts as the rest).
+            t0 = clock()
+            n = orig_x(tr, packet, reply, timeout)
+            split.sys_s += clock() - t0
+            split.calls += 1
+            return n
+        self._saved.append((transport.FdTransport, "exchange_into", orig_x))
+        transport.FdTransport.exchange_into = exchange_into
+        patch(a1_protocol.CommandEncoder, "encode", "codec_s")
+        patch(a1_protocol.FeedbackChecker, "crc_ok", "codec_s")
+        patch(bus, "feedback_from_checked", "codec_s")
+
+    def remove(self) -> None:
+        for owner, name, orig in reversed(self._saved):
+            setattr(owner, name, orig)
 
 
 def io_floor(driver: A1Driver, n: int) -> float:
@@ -91,12 +168,27 @@ def bench_cycle(cycles: int) -> dict[str, float]:
         kd = [j.kd for j in driver.spec.joints]
         for _ in range(200):  # warm-up
             driver.cycle(MODE_FOC, q, dq, tau, kp, kd)
-        cpu, wall, failed = [], [], 0
-        for _ in range(cycles):
-            r = driver.cycle(MODE_FOC, q, dq, tau, kp, kd)
-            cpu.append(r.cpu_s)
-            wall.append(r.wall_s)
-            failed += sum(fb is None for fb in r.feedback)
+
+        def run(k: int) -> tuple[list[float], list[float], int, float, float]:
+            cpu, wall, failed = [], [], 0
+            ru0 = resource.getrusage(resource.RUSAGE_SELF)
+            for c in range(k):
+                x = 0.1 + 1e-3 * (c % 97)  # a new command every cycle: nothing reused
+                r = driver.cycle(MODE_FOC, [x] * n, dq, tau, kp, kd)
+                cpu.append(r.cpu_s)
+                wall.append(r.wall_s)
+                failed += sum(fb is None for fb in r.feedback)
+            ru1 = resource.getrusage(resource.RUSAGE_SELF)
+            return (cpu, wall, failed, (ru1.ru_utime - ru0.ru_utime) / k,
+                    (ru1.ru_stime - ru0.ru_stime) / k)
+
+        cpu, wall, failed, user_s, sys_s = run(cycles)
+        split = _Split()
+        split.install()
+        try:
+            cpu_i, _, _, _, _ = run(cycles)
+        finally:
+            split.remove()
         floor = io_floor(driver, cycles)
         driver.close()
     finally:
@@ -104,22 +196,35 @@ def bench_cycle(cycles: int) -> dict[str, float]:
         emu.wait(timeout=10)
     cpu.sort()
     med = statistics.median(cpu)
+    per_cycle = cycles / 1.0
+    sys_c = split.sys_s / per_cycle
+    codec_c = split.codec_s / per_cycle
+    total_i = statistics.fmean(cpu_i)
+    mean = statistics.fmean(cpu)
     return {
         "cycles": cycles,
+        "commands": "new every cycle (every packet encoded)",
         "failed_exchanges": failed,
         "driver_cpu_per_cycle_us_median": med * 1e6,
-        "driver_cpu_per_cycle_us_mean": statistics.fmean(cpu) * 1e6,
+        "driver_cpu_per_cycle_us_mean": mean * 1e6,
         "driver_cpu_per_cycle_us_p90": cpu[int(0.9 * len(cpu))] * 1e6,
         "driver_cpu_per_motor_us_median": med / n * 1e6,
+        "process_cpu_per_cycle_us_user": user_s * 1e6,
+        "process_cpu_per_cycle_us_sys": sys_s * 1e6,
         "cycle_wire_time_us": CYCLE_WIRE_S * 1e6,
         "fraction_of_wire_time_median": med / CYCLE_WIRE_S,
-        "fraction_of_wire_time_mean": statistics.fmean(cpu) / CYCLE_WIRE_S,
+        "fraction_of_wire_time_mean": mean / CYCLE_WIRE_S,
         "target_fraction": 0.10,
         "cycle_wall_us_median": statistics.median(wall) * 1e6,
-        # The kernel's share: bare os.write + poll + os.read per motor on the same ptys,
-        # no driver code at all. What is left is the driver's Python.
+        # Instrumented pass (means per cycle; the timers add a little to every part).
+        "split_total_us_mean": total_i * 1e6,
+        "split_pty_syscalls_us_mean": sys_c * 1e6,
+        "split_codec_us_mean": codec_c * 1e6,
+        "split_rest_us_mean": (total_i - sys_c - codec_c) * 1e6,
+        "fraction_including_pty_syscalls_mean": total_i / CYCLE_WIRE_S,
+        "fraction_excluding_pty_syscalls_mean": (total_i - sys_c) / CYCLE_WIRE_S,
+        # Bare os.write + poll + os.read per motor on the same ptys, one thread, no driver.
         "io_floor_per_motor_us_median": floor * 1e6,
-        "driver_python_per_motor_us_median": (med / n - floor) * 1e6,
     }
 
 
@@ -129,10 +234,12 @@ def main() -> int:
     ap.add_argument("--cycles", type=int, default=2000)
     ap.add_argument("--codec-n", type=int, default=50_000)
     args = ap.parse_args()
+    load0 = os.getloadavg()
     out = {"benchmark": "hw_loop", "codec": bench_codec(args.codec_n),
            "cycle": bench_cycle(args.cycles),
            "context": {"python": platform.python_version(), "cpus": os.cpu_count(),
-                       "loadavg_1min": os.getloadavg()[0], "machine": platform.machine(),
+                       "loadavg_1min_start": load0[0], "loadavg_1min": os.getloadavg()[0],
+                       "machine": platform.machine(),
                        "buses": 3, "motors": 9, "transport": "pty (os.openpty)"}}
     if args.json:
         print(json.dumps(out))
