@@ -187,3 +187,28 @@ def test_specific_errors() -> None:
         MotorFeedback.unpack("not bytes")  # type: ignore[arg-type]
     # Bytes 72-73 are outside the CRC (a1_protocol.md): a change there stays valid.
     assert MotorFeedback.unpack(good[:72] + b"\x01\x02" + good[74:]).f_error == 1
+
+
+def test_hot_path_codec_matches_the_public_api_and_the_reference_crc() -> None:
+    import os
+    import random
+
+    from wow_orin_hw.a1_protocol import CommandEncoder, FeedbackChecker, feedback_from_checked
+
+    rng = random.Random(6)
+    enc, chk = CommandEncoder(), FeedbackChecker()
+    for _ in range(2000):
+        args = (rng.choice([0, 1, 2, 0xBB]), rng.choice([0, 5, 10, 11]), rng.uniform(-200, 200),
+                rng.uniform(-300, 300), rng.uniform(-1e6, 1e6), rng.uniform(-1, 20),
+                rng.uniform(-1, 40))
+        assert bytes(enc.encode(*args)) == MotorCommand(*args).pack()
+        data = bytearray(os.urandom(78))
+        data[74:78] = crc32_core_reference(bytes(data), 18).to_bytes(4, "little")
+        assert chk.crc_ok(data)
+        i = rng.randrange(78)
+        data[i] ^= 1 << rng.randrange(8)
+        assert chk.crc_ok(data) == (i in (72, 73))  # bytes 72, 73 are outside the CRC
+    good = MotorFeedback.build(1, tau=1.25, dq=-3.5, q=2.0)
+    assert chk.crc_ok(good) and feedback_from_checked(good) == MotorFeedback.unpack(good)
+    with pytest.raises(CommandValueError):
+        enc.encode(1, 10, math.nan, 0.0, 0.0, 0.0, 0.0)
