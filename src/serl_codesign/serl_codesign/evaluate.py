@@ -89,6 +89,8 @@ def evaluate(run_dir: Path, speeds: tuple[float, ...] = (0.25, 0.5, 0.75), num_e
     out: dict = {"task": task, "design": list(design), "num_envs": num_envs, "seed": seed,
                  "episode_s": steps * env.dt, "tracking": {}}
     mass = robot_mass(env)
+    if task == "max_velocity":
+        speeds = (1.0,)  # trained with the constant 'go' command only: nothing to track
     falls, cots = [], []
     for v in speeds:
         env.seed(seed)
@@ -104,7 +106,7 @@ def evaluate(run_dir: Path, speeds: tuple[float, ...] = (0.25, 0.5, 0.75), num_e
         if up.any():
             cots.append(float(np.median(cot)))
     at = out["tracking"].get("0.50", next(iter(out["tracking"].values())))
-    out["tracking_error_mps"] = at["tracking_error_mps"]
+    out["tracking_error_mps"] = at["tracking_error_mps"] if task != "max_velocity" else None
     out["fall_rate"] = float(np.mean(falls))
     out["cot"] = at["cot"]
     # Maximum flat-ground velocity: the 'go' command of max_velocity, or the fastest

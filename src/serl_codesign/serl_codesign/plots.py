@@ -225,6 +225,9 @@ def plot_sweep(
     i, j = np.unravel_index(np.nanargmax(np.where(np.isfinite(reward), reward, np.nan)),
                             reward.shape)
     opt = (float(thigh[i]), float(shin[j]))
+    if "grid_optimum" in sweep:  # the sweep's own estimate of the optimum (e.g. a surface fit)
+        opt = (float(sweep["grid_optimum"]["thigh_m"]), float(sweep["grid_optimum"]["shin_m"]))
+        i, j = int(np.argmin(np.abs(thigh - opt[0]))), int(np.argmin(np.abs(shin - opt[1])))
 
     fig = plt.figure(figsize=(13, 5), constrained_layout=True)
     ax = fig.add_subplot(1, 2, 1)

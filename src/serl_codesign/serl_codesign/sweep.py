@@ -14,11 +14,18 @@ from serl_codesign.evaluate import rollout
 from serl_codesign.training import load_teacher, make_env, make_runner, preset_of
 
 
-def _smooth(grid: np.ndarray) -> np.ndarray:
-    """3 x 3 mean (edge-aware): the optimum of a noisy reward surface."""
-    p = np.pad(grid, 1, constant_values=np.nan)
-    stack = np.stack([p[i:i + grid.shape[0], j:j + grid.shape[1]] for i in range(3) for j in range(3)])
-    return np.nanmean(stack, axis=0)
+def quadratic_optimum(values: np.ndarray, grid: np.ndarray) -> tuple[int, int, np.ndarray]:
+    """Grid cell maximising a least-squares quadratic response surface of the reward.
+
+    Each cell's reward is an average over a few finite episodes, so the raw argmax of a
+    broad plateau is mostly noise; the fitted surface keeps the trend (and is what the
+    paper's smooth base3D / speed3D surfaces suggest)."""
+    t, s = np.meshgrid(values, values, indexing="ij")
+    x = np.stack([np.ones(t.size), t.ravel(), s.ravel(), t.ravel() ** 2, s.ravel() ** 2, (t * s).ravel()], 1)
+    coef, *_ = np.linalg.lstsq(x, grid.ravel(), rcond=None)
+    fit = (x @ coef).reshape(grid.shape)
+    i, j = np.unravel_index(np.argmax(fit), grid.shape)
+    return int(i), int(j), fit
 
 
 def sweep(run_dir: Path, retrain: bool = False, replicas: int = 4, episode_s: float = 10.0,
@@ -45,8 +52,7 @@ def sweep(run_dir: Path, retrain: bool = False, replicas: int = 4, episode_s: fl
         st = rollout(env, runner.get_inference_policy(), steps)
         rewards = st.reward.reshape(len(designs), replicas).mean(axis=1)
     grid = rewards.reshape(len(values), len(values))
-    smooth = _smooth(grid)
-    i, j = np.unravel_index(np.argmax(smooth), grid.shape)
+    i, j, fit = quadratic_optimum(values, grid)
     ri, rj = np.unravel_index(np.argmax(grid), grid.shape)
     ga = None
     best_path = run_dir / "best_design.json"
@@ -57,7 +63,9 @@ def sweep(run_dir: Path, retrain: bool = False, replicas: int = 4, episode_s: fl
         "task": task, "retrain": retrain, "episode_s": episode_s, "replicas": replicas,
         "thigh_m": values.tolist(), "shin_m": values.tolist(), "reward": grid.round(5).tolist(),
         "grid_optimum": {"thigh_m": float(values[i]), "shin_m": float(values[j]),
-                         "reward_smoothed": float(smooth[i, j]), "method": "argmax of 3x3-smoothed grid"},
+                         "reward_fit": float(fit[i, j]),
+                         "method": "argmax of a least-squares quadratic surface over the grid",
+                         "residual_std": float((grid - fit).std())},
         "raw_argmax": {"thigh_m": float(values[ri]), "shin_m": float(values[rj]), "reward": float(grid[ri, rj])},
         "ga_design": None if ga is None else {"thigh_m": ga[0], "shin_m": ga[1]},
     }
