@@ -37,7 +37,8 @@ def _evaluate(a: argparse.Namespace) -> int:
 def _distill(a: argparse.Namespace) -> int:
     from serl_codesign.distill import distill
 
-    print(json.dumps(distill(Path(a.run), a.design, a.iterations)))
+    init = Path(a.init_from) if a.init_from else None
+    print(json.dumps(distill(Path(a.run), a.design, a.iterations, init_from=init)))
     return 0
 
 
@@ -69,6 +70,7 @@ def main(argv: list[str] | None = None) -> int:
     d.add_argument("--run", required=True)
     d.add_argument("--design", default="best", help="'best' or THIGH,SHIN")
     d.add_argument("--iterations", type=int, default=None)
+    d.add_argument("--init-from", help="continue training this student.pt (from an earlier distill)")
     d.set_defaults(func=_distill)
     b = sub.add_parser("bundle", help="write the design bundle (SPEC §6) for the runtime nodes")
     b.add_argument("--run", required=True)

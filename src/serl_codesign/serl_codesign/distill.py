@@ -72,8 +72,9 @@ def distill_cfg(teacher_actor_cfg: dict, steps_per_env: int = 24) -> dict:
         "num_steps_per_env": steps_per_env,
         "save_interval": 10**9,
         "obs_groups": {"student": ["policy"], "teacher": ["policy", "privileged"]},
-        "algorithm": {"class_name": "serl_codesign.distill:EstimatorDistillation", "num_learning_epochs": 1,
-                      "gradient_length": steps_per_env, "learning_rate": 1e-3, "max_grad_norm": 1.0,
+        # 4 epochs x (steps / 12) truncated-BPTT windows = many optimiser steps per rollout.
+        "algorithm": {"class_name": "serl_codesign.distill:EstimatorDistillation", "num_learning_epochs": 4,
+                      "gradient_length": max(1, steps_per_env // 4), "learning_rate": 1e-3, "max_grad_norm": 1.0,
                       "loss_type": "mse", "estimator_coef": 1.0},
         "student": {"class_name": "serl_codesign.student:StudentModel", "hidden_dims": [128, 64],
                     "activation": "elu", "obs_normalization": False, "rnn_type": "gru", "rnn_hidden_dim": 64,
@@ -106,7 +107,9 @@ def student_stats(env: SerlEnv, policy, speed: float, seed: int) -> dict:
 
 
 def distill(run_dir: Path, design: str = "best", iterations: int | None = None, num_envs: int = 512,
-            seed: int = 0, out_dir: Path | None = None) -> dict:
+            seed: int = 0, out_dir: Path | None = None, init_from: Path | None = None) -> dict:
+    """Distil the run's teacher; `init_from` (a previous distill's student.pt) continues
+    training that student instead of starting from random weights."""
     run_dir = Path(run_dir)
     out_dir = Path(out_dir or run_dir / "distill")
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -120,6 +123,13 @@ def distill(run_dir: Path, design: str = "best", iterations: int | None = None, 
     with open(os.devnull, "w") as devnull, contextlib.redirect_stdout(devnull):
         runner = DistillationRunner(env, copy.deepcopy(cfg), log_dir=str(out_dir / "tensorboard"), device="cpu")
         runner.load(str(run_dir / "teacher.pt"))
+    previous_iterations = 0
+    if init_from is not None:
+        prev = torch.load(init_from, weights_only=False)
+        if prev["design"] != [t, s]:
+            raise ValueError(f"{init_from}: student was distilled for design {prev['design']}, not {[t, s]}")
+        runner.alg.get_policy().load_state_dict(prev["student_state_dict"])
+        previous_iterations = int(prev.get("iterations", 0))
     n_it = iterations or {"smoke": 3, "cpu": 150, "paper": 1500}[preset.name]
     t0 = time.time()
     log = (out_dir / "rsl_rl.log").open("w")
@@ -138,10 +148,11 @@ def distill(run_dir: Path, design: str = "best", iterations: int | None = None, 
     teacher = runner.alg.teacher
     student.eval()
     eval_env = make_env(preset, task, np.array([[t, s]]), seed=seed + 1, envs_per_individual=64)
-    res = {"design": [t, s], "iterations": n_it, "wall_time_s": round(wall, 1),
+    res = {"design": [t, s], "iterations": previous_iterations + n_it, "wall_time_s": round(wall, 1),
            "env_steps": n_it * num_envs * preset.steps_per_env, "peak_rss_mb": round(peak_rss_mb(), 1),
            "student": student_stats(eval_env, student, 0.5, 4242),
            "teacher": student_stats(eval_env, teacher, 0.5, 4242)}
-    torch.save({"student_state_dict": student.state_dict(), "cfg": cfg, "design": [t, s]}, out_dir / "student.pt")
+    torch.save({"student_state_dict": student.state_dict(), "cfg": cfg, "design": [t, s],
+                "iterations": previous_iterations + n_it}, out_dir / "student.pt")
     (out_dir / "distill_metrics.json").write_text(json.dumps(res, indent=2))
     return res

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-DEFAULT_BUNDLE = Path("bundles") / "wow_orin_nominal"
+DEFAULT_BUNDLE = Path("bundles") / "wow_orin_serl"
 REPO_ROOT = Path(__file__).resolve().parents[3]  # src/wow_orin_bringup/wow_orin_bringup/demo.py
 FALL_HEIGHT_RATIO = 0.6
 FALL_TILT_RAD = math.acos(0.6)
@@ -80,7 +80,8 @@ def profile(t: float, duration: float, speed: float, yaw_rate: float) -> tuple[f
 def ros_env(domain: int | None) -> dict[str, str]:
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    env["ROS_DOMAIN_ID"] = str(domain if domain is not None else 101 + os.getpid() % 100)
+    # 220-231: valid Fast DDS domains outside the tests' ranges and the ephemeral ports.
+    env["ROS_DOMAIN_ID"] = str(domain if domain is not None else 220 + os.getpid() % 12)
     env["PYTHONUNBUFFERED"] = "1"
     return env
 
@@ -308,7 +309,13 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--duration", type=float, default=20.0, help="sim seconds (default 20)")
     ap.add_argument("--speed", type=float, default=0.4, help="forward command, m/s (default 0.4)")
     ap.add_argument("--yaw-rate", type=float, default=0.3, help="turn command, rad/s (default 0.3)")
-    ap.add_argument("--lockstep", action="store_true", help="sim advances one control period per command")
+    # Lockstep by default: deterministic sim2sim whatever the machine's load; --realtime
+    # paces the sim at 1x wall time (on a loaded 2-core machine DDS hiccups can trip the
+    # policy's stale-sensor guard).
+    mode = ap.add_mutually_exclusive_group()
+    mode.add_argument("--lockstep", dest="lockstep", action="store_true", default=True,
+                      help="sim advances one control period per command (default)")
+    mode.add_argument("--realtime", dest="lockstep", action="store_false", help="sim paced at real time")
     ap.add_argument("--json", action="store_true", help="print the report as JSON on the last line")
     ap.add_argument("--plot", default="wow_orin_demo_velocity.png", help="PNG of commanded vs achieved velocity")
     ap.add_argument("--video", help="MP4 path (sim_node record_video)")

@@ -157,7 +157,7 @@ class PolicyNode(Node):
         }
         if not p["bundle"]:
             raise ParameterError("parameter 'bundle' is required: a design bundle directory "
-                                 "(e.g. bundles/wow_orin_nominal, written by `serl bundle`)")
+                                 "(e.g. bundles/wow_orin_serl, written by `serl bundle`)")
         for k in ("ramp_time", "sensor_timeout", "max_tilt"):
             if p[k] < 0 or (k != "ramp_time" and p[k] == 0):
                 raise ParameterError(f"parameter {k!r} must be {'>= 0' if k == 'ramp_time' else '> 0'}, got {p[k]}")
