@@ -38,7 +38,7 @@ def _distill(a: argparse.Namespace) -> int:
     from serl_codesign.distill import distill
 
     init = Path(a.init_from) if a.init_from else None
-    print(json.dumps(distill(Path(a.run), a.design, a.iterations, init_from=init)))
+    print(json.dumps(distill(Path(a.run), a.design, a.iterations, init_from=init, learning_rate=a.learning_rate)))
     return 0
 
 
@@ -71,6 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     d.add_argument("--design", default="best", help="'best' or THIGH,SHIN")
     d.add_argument("--iterations", type=int, default=None)
     d.add_argument("--init-from", help="continue training this student.pt (from an earlier distill)")
+    d.add_argument("--learning-rate", type=float, default=None, help="override the distillation learning rate")
     d.set_defaults(func=_distill)
     b = sub.add_parser("bundle", help="write the design bundle (SPEC §6) for the runtime nodes")
     b.add_argument("--run", required=True)

@@ -107,7 +107,8 @@ def student_stats(env: SerlEnv, policy, speed: float, seed: int) -> dict:
 
 
 def distill(run_dir: Path, design: str = "best", iterations: int | None = None, num_envs: int = 512,
-            seed: int = 0, out_dir: Path | None = None, init_from: Path | None = None) -> dict:
+            seed: int = 0, out_dir: Path | None = None, init_from: Path | None = None,
+            learning_rate: float | None = None) -> dict:
     """Distil the run's teacher; `init_from` (a previous distill's student.pt) continues
     training that student instead of starting from random weights."""
     run_dir = Path(run_dir)
@@ -120,6 +121,8 @@ def distill(run_dir: Path, design: str = "best", iterations: int | None = None, 
     torch.set_num_threads(preset.torch_threads)
     env = make_env(preset, task, np.array([[t, s]]), seed=seed, envs_per_individual=num_envs)
     cfg = distill_cfg(rc["train_cfg"]["actor"], preset.steps_per_env)
+    if learning_rate is not None:  # e.g. a lower rate to fine-tune a student given by init_from
+        cfg["algorithm"]["learning_rate"] = learning_rate
     with open(os.devnull, "w") as devnull, contextlib.redirect_stdout(devnull):
         runner = DistillationRunner(env, copy.deepcopy(cfg), log_dir=str(out_dir / "tensorboard"), device="cpu")
         runner.load(str(run_dir / "teacher.pt"))
