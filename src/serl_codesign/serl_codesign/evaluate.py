@@ -56,7 +56,6 @@ def rollout(env: SerlEnv, policy, steps: int, settle_steps: int = 50) -> Rollout
                 policy.reset(dones)
             r = env.engine.read()
             reward += rew.numpy() * alive
-            fell_now = env.terminated & alive
             alive &= ~env.terminated
             if t >= settle_steps:
                 m = alive
@@ -65,7 +64,6 @@ def rollout(env: SerlEnv, policy, steps: int, settle_steps: int = 50) -> Rollout
                 power[m] += np.abs(r.joint_power[m]).sum(axis=1)
                 count[m] += 1
             x_last[alive] = r.base_pos[alive, 0]
-            del fell_now
     c = np.maximum(count, 1)
     rmse = float(np.sqrt(est_sq / est_n)) if est_n else None
     return RolloutStats(reward, ~alive, err / c, vx / c, power / c, x_last - x0, rmse)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 from mujoco import rollout
-from wow_orin_description.mjcf import ModelOptions, build_mjcf, mjcf_joint_names
+from wow_orin_description.mjcf import ModelOptions, build_mjcf
 
 from wow_orin_description import load_robot
 from wow_orin_sim.config import EngineConfig
@@ -142,13 +142,11 @@ class BatchedEngine:
             raise RuntimeError("unexpected MuJoCo state layout")
         self._base_body = m.body("base_link").id
         self._xfrc = slice(m.nu + 6 * self._base_body, m.nu + 6 * self._base_body + 3)
-        hinges = mjcf_joint_names(self.spec)
         self._qadr = np.array([m.jnt_qposadr[m.joint(j).id] for j in self.joint_names])
         self._vadr = np.array([m.jnt_dofadr[m.joint(j).id] for j in self.joint_names])
         self._qpos0 = 1
         self._qvel0 = 1 + m.nq
         self._floor = m.geom("floor").id
-        del hinges
 
         def sens(name: str) -> slice:
             s = m.sensor(name)
@@ -373,4 +371,6 @@ class BatchedEngine:
         return self._readouts
 
     def close(self) -> None:
-        self._pool.close() if hasattr(self._pool, "close") else None
+        """Stop the rollout thread pool."""
+        if hasattr(self._pool, "close"):
+            self._pool.close()
