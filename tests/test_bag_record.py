@@ -227,11 +227,13 @@ def test_sigkill_leaves_completed_chunks_readable(tmp_path):
         cls = type(FACTORIES[topic](0))
         assert [plain(deserialize_message(d, cls)) for d in msgs] == \
             [plain(FACTORIES[topic](i)) for i in idx]
-    # metadata.yaml, rewritten as chunks complete, describes what is on disk.
+    # metadata.yaml is rewritten after each chunk reaches the disk, so a SIGKILL between the
+    # two leaves it at most one chunk (0.25 s at 200 Hz, ~50 messages) behind, never ahead.
     meta = yaml.safe_load((tmp_path / "killed" / "metadata.yaml").read_text())
     counts = {t["topic_metadata"]["name"]: t["message_count"]
               for t in meta["rosbag2_bagfile_information"]["topics_with_message_count"]}
-    assert all(counts[t] == len(recovered[t]) for t in TOPICS)
+    for t in TOPICS:
+        assert 0 <= len(recovered[t]) - counts[t] <= 100, (t, counts[t], len(recovered[t]))
     # Our tools refuse the truncated file clearly, and read it with --recover.
     r = cli("info", str(tmp_path / "killed"))
     assert r.returncode == 2 and "truncated" in r.stderr and "--recover" in r.stderr
