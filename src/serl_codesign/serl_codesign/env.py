@@ -100,9 +100,7 @@ class SerlEnv:
         evolution iteration from a seed so a resumed run equals an uninterrupted one."""
         self._cmd_rng = np.random.default_rng([seed, 10])
         self._noise_rng = np.random.default_rng([seed, 11])
-        self.engine._rng = np.random.default_rng([seed, 0])
-        self.engine._push_rng = np.random.default_rng([seed, 1])
-        self.engine.step_count = 0
+        self.engine.seed(seed)
 
     def reset_all(self) -> None:
         ids = np.arange(self.num_envs)
@@ -149,7 +147,7 @@ class SerlEnv:
         self.last_action[ids] = 0.0
         self.push_timer[ids] = 0.0
         self.episode_length_buf[torch.as_tensor(ids)] = 0
-        self._target_height[ids] = self.engine._home_qpos[ids, 2] - 0.02
+        self._target_height[ids] = self.engine.home_base_height[ids] - 0.02
 
     def _phase(self) -> np.ndarray:
         t = self.episode_length_buf.numpy() * self.dt
@@ -198,7 +196,7 @@ class SerlEnv:
             self._resample_commands()
 
         gravity = r.projected_gravity
-        finite = np.isfinite(self.engine._state).all(axis=1)
+        finite = self.engine.state_finite()
         height = r.base_pos[:, 2]
         terminated = (~finite) | (height < self.task.termination_height_ratio * (self._target_height + 0.02)) \
             | (gravity[:, 2] > self.task.termination_gravity_z)

@@ -94,8 +94,7 @@ class BatchedEngine:
         self._options = ModelOptions(timestep=self.cfg.physics_dt, coupling=self.cfg.coupling,
                                      kp=dict(self.cfg.kp), kd=dict(self.cfg.kd))
         self._base_models: dict[tuple[float, float], mujoco.MjModel] = {}
-        self._rng = np.random.default_rng([seed, 0])  # domain randomisation
-        self._push_rng = np.random.default_rng([seed, 1])  # push stream
+        self.seed(seed)
         n, nu = self.n, self.nu
         self.designs = np.full((n, 2), np.nan)
         self.default_pose = np.zeros((n, nu))
@@ -130,7 +129,6 @@ class BatchedEngine:
         self._xfrc_dirty = False  # some robot's xfrc control columns are non-zero
         self.push_active = np.zeros(n, dtype=bool)  # a push happened this control step
         self.last_push = np.zeros((n, 2))
-        self.step_count = 0
         self._readouts: Readouts | None = None
         self.reset()
 
@@ -244,6 +242,21 @@ class BatchedEngine:
         self.damping_scale[ids] = u(*r.joint_damping_scale, k)
         for i in ids:
             self._apply_randomization(int(i))
+
+    def seed(self, seed: int) -> None:
+        """Restart the domain-randomisation and push streams and the push clock from `seed`."""
+        self._rng = np.random.default_rng([seed, 0])  # domain randomisation
+        self._push_rng = np.random.default_rng([seed, 1])  # push stream
+        self.step_count = 0
+
+    @property
+    def home_base_height(self) -> np.ndarray:
+        """(N,) pelvis height of each robot's standing pose (its design's `home` keyframe)."""
+        return self._home_qpos[:, 2]
+
+    def state_finite(self) -> np.ndarray:
+        """(N,) True where the robot's physics state has no NaN/inf."""
+        return np.isfinite(self._state).all(axis=1)
 
     # -- state ----------------------------------------------------------------------------
     def reset(self, ids: np.ndarray | None = None, qpos: np.ndarray | None = None,

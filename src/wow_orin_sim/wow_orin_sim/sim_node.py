@@ -563,7 +563,7 @@ class VideoRecorder:
             return
         self.next_t = sim_t + 1.0 / self.FPS
         mj = self.mujoco
-        mj.mj_setState(self.model, self.data, self.engine._state[0], mj.mjtState.mjSTATE_FULLPHYSICS)
+        mj.mj_setState(self.model, self.data, self.engine.get_state()[0], mj.mjtState.mjSTATE_FULLPHYSICS)
         mj.mj_kinematics(self.model, self.data)
         self.camera.lookat[:] = self.data.qpos[:3]
         self.renderer.update_scene(self.data, camera=self.camera)
