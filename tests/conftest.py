@@ -20,14 +20,20 @@ def installed_exe(pkg: str, exe: str) -> str:
     return str(path)
 
 
+def ros_variables(nodeid: str, first_domain: int = 1) -> dict[str, str]:
+    """An isolated ROS 2 environment for one test (or module): its own ROS_DOMAIN_ID from
+    `first_domain` .. +99, so tests cannot hear each other, and DDS discovery on localhost."""
+    return {
+        "ROS_DOMAIN_ID": str(first_domain + zlib.crc32(nodeid.encode()) % 100),
+        "ROS_AUTOMATIC_DISCOVERY_RANGE": os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"),
+        "PYTHONUNBUFFERED": "1",
+    }
+
+
 @pytest.fixture
 def ros_env(request, monkeypatch) -> dict[str, str]:
-    """Environment for nodes started by this test: its own ROS_DOMAIN_ID (so tests cannot
-    hear each other), DDS discovery kept on localhost. Also applied to this process, so an
-    rclpy client created in the test joins the same domain."""
-    domain = 1 + zlib.crc32(request.node.nodeid.encode()) % 100
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE",
-                       os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"))
-    monkeypatch.setenv("PYTHONUNBUFFERED", "1")
+    """Environment for nodes started by this test (`ros_variables`), also applied to this
+    process so an rclpy client created in the test joins the same domain."""
+    for k, v in ros_variables(request.node.nodeid).items():
+        monkeypatch.setenv(k, v)
     return dict(os.environ)

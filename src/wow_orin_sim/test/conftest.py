@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import importlib.util
 import os
-import zlib
 from pathlib import Path
 
 import pytest
@@ -22,12 +21,9 @@ ros_env = _root.ros_env
 def ros_env_module(request) -> dict[str, str]:
     """`ros_env` for a whole test module (one node process shared by its tests): own
     ROS_DOMAIN_ID, discovery on localhost, applied to this process too."""
-    domain = 101 + zlib.crc32(request.node.nodeid.encode()) % 100
     with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("ROS_DOMAIN_ID", str(domain))
-        mp.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE",
-                  os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"))
-        mp.setenv("PYTHONUNBUFFERED", "1")
+        for k, v in _root.ros_variables(request.node.nodeid, first_domain=101).items():
+            mp.setenv(k, v)
         yield dict(os.environ)
 
 
