@@ -2,7 +2,8 @@
 """hw_loop: cost of the A1 driver itself, against the wire time it has to fit in.
 
 1. Codec: MotorCommand.pack and MotorFeedback.unpack per second (single thread).
-2. Cycle: the 9-motor driver (3 pty buses, one thread each, as on the robot) against the
+2. Cycle: the 9-motor driver (3 pty buses, one thread each; then `cycle_single_thread`,
+   all three from one thread with one poll(), the bus map's `polling: single_thread`) against the
    a1_emulator in a separate process, with a new command every cycle (every packet freshly
    encoded: the worst case). The driver's own time per cycle is `CycleResult.cpu_s`: the
    calling thread's CPU for the whole cycle (joint <-> rotor, hand-off) plus each bus
@@ -12,7 +13,9 @@
    = 3 x 233 us. A second, instrumented pass splits it: syscalls (write + poll + readv of
    the emulated pty link), codec (encode, CRC check, decode) and the rest (bookkeeping,
    thread hand-off, interpreter), and the fraction is given with and without the pty
-   syscalls.
+   syscalls. By default the bus threads use the C exchange (`_a1_exchange.c`: the
+   syscalls and CRC check of a bus's cycle in one call without the GIL);
+   `--python-path` measures the pure-Python exchange instead.
 
 Usage: python benchmarks/hw_loop.py [--json] [--cycles N]
 """
@@ -20,6 +23,7 @@ Usage: python benchmarks/hw_loop.py [--json] [--cycles N]
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import platform
@@ -122,6 +126,19 @@ class _Split:
             return n
         self._saved.append((transport.FdTransport, "exchange_into", orig_x))
         transport.FdTransport.exchange_into = exchange_into
+        for name in ("_c_exchange", "_c_exchange_buses"):  # C: syscalls + a few ns of CRC
+            orig_c = getattr(transport, name)
+            if orig_c is not None:
+                def c_call(*a, _orig=orig_c):  # noqa: ANN002, ANN202
+                    t0 = clock()
+                    r = _orig(*a)
+                    split.sys_s += clock() - t0
+                    split.calls += 1
+                    return r
+                self._saved.append((transport, name, orig_c))
+                setattr(transport, name, c_call)
+        if bus._c_encode is not None:
+            patch(bus, "_c_encode", "codec_s")
         patch(a1_protocol.CommandEncoder, "encode", "codec_s")
         patch(a1_protocol.FeedbackChecker, "crc_ok", "codec_s")
         patch(bus, "feedback_from_checked", "codec_s")
@@ -148,7 +165,7 @@ def io_floor(driver: A1Driver, n: int) -> float:
     return statistics.median(times)
 
 
-def bench_cycle(cycles: int) -> dict[str, float]:
+def bench_cycle(cycles: int, polling: str) -> dict[str, float]:
     tmp = Path(tempfile.mkdtemp(prefix="hw_loop_"))
     host_map = tmp / "host.yaml"
     emu = subprocess.Popen([sys.executable, "-m", "wow_orin_hw.emulator", "--frozen",
@@ -160,8 +177,10 @@ def bench_cycle(cycles: int) -> dict[str, float]:
             if time.monotonic() > end or emu.poll() is not None:
                 raise RuntimeError("a1_emulator did not start")
             time.sleep(0.05)
-        raw = load_bus_map(host_map)
+        raw = dataclasses.replace(load_bus_map(host_map), polling=polling)
         driver = A1Driver(raw)
+        if driver.buses.single_thread != (polling == "single_thread"):
+            raise RuntimeError(f"polling {polling!r} is not available (C exchange not built?)")
         n = driver.spec.num_joints
         q, dq, tau = [0.1] * n, [0.2] * n, [0.5] * n
         kp = [j.kp for j in driver.spec.joints]
@@ -202,6 +221,7 @@ def bench_cycle(cycles: int) -> dict[str, float]:
     total_i = statistics.fmean(cpu_i)
     mean = statistics.fmean(cpu)
     return {
+        "polling": polling,
         "cycles": cycles,
         "commands": "new every cycle (every packet encoded)",
         "failed_exchanges": failed,
@@ -233,18 +253,27 @@ def main() -> int:
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--cycles", type=int, default=2000)
     ap.add_argument("--codec-n", type=int, default=50_000)
+    ap.add_argument("--python-path", action="store_true",
+                    help="measure the pure-Python exchange instead of the C one")
     args = ap.parse_args()
+    if args.python_path:
+        transport._c_exchange = transport._c_exchange_buses = bus._c_encode = None
     load0 = os.getloadavg()
     out = {"benchmark": "hw_loop", "codec": bench_codec(args.codec_n),
-           "cycle": bench_cycle(args.cycles),
+           "cycle": bench_cycle(args.cycles, "threads"),
+           "cycle_single_thread": (None if args.python_path
+                                   else bench_cycle(args.cycles, "single_thread")),
            "context": {"python": platform.python_version(), "cpus": os.cpu_count(),
                        "loadavg_1min_start": load0[0], "loadavg_1min": os.getloadavg()[0],
                        "machine": platform.machine(),
-                       "buses": 3, "motors": 9, "transport": "pty (os.openpty)"}}
+                       "buses": 3, "motors": 9, "transport": "pty (os.openpty)",
+                       "exchange": "c" if transport._c_exchange is not None else "python"}}
     if args.json:
         print(json.dumps(out))
     else:
-        for section in ("codec", "cycle", "context"):
+        for section in ("codec", "cycle", "cycle_single_thread", "context"):
+            if out[section] is None:
+                continue
             print(section)
             for k, v in out[section].items():
                 print(f"  {k:36s} {v:.4g}" if isinstance(v, float) else f"  {k:36s} {v}")

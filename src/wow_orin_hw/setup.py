@@ -1,4 +1,4 @@
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 package_name = "wow_orin_hw"
 
@@ -12,8 +12,11 @@ setup(
         (f"share/{package_name}", ["package.xml", "README.md"]),
         (f"share/{package_name}/config", [f"{package_name}/buses.yaml"]),
     ],
+    # The bus hot path in C (optional: without a compiler the pure-Python path is used).
+    ext_modules=[Extension(f"{package_name}._a1_exchange", [f"{package_name}/_a1_exchange.c"],
+                           extra_compile_args=["-O2"], optional=True)],
     install_requires=["setuptools"],
-    zip_safe=True,
+    zip_safe=False,
     entry_points={
         "console_scripts": [
             "hw_node = wow_orin_hw.hw_node:main",

@@ -1,5 +1,5 @@
 """The student for rsl_rl's distillation: o_t -> velocity estimator -> v̂_t; GRU over
-(o_t, v̂_t) -> y_t; MLP head -> action. Same layers as wow_orin_policy's DeployableStudent,
+(o_t, v̂_t) -> y_t; MLP head on s_t = (o_t, v̂_t, y_t) -> action. Same layers as wow_orin_policy's DeployableStudent,
 into which `to_deployable()` copies them for the bundle."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import torch
 from rsl_rl.models import RNNModel
 from rsl_rl.modules import RNN
 from tensordict import TensorDict
-from wow_orin_policy.networks import VELOCITY_DIM, DeployableStudent, mlp
+from wow_orin_policy.networks import VELOCITY_DIM, DeployableStudent, head_input_dim, mlp
 
 
 class StudentModel(RNNModel):
@@ -30,7 +30,11 @@ class StudentModel(RNNModel):
         o = obs["policy"]
         v = self.estimator(o)
         self.velocity_estimate = v  # read by EstimatorDistillation's loss
-        return self.rnn(torch.cat([o, v], dim=-1), masks, hidden_state).squeeze(0)
+        ov = torch.cat([o, v], dim=-1)
+        return torch.cat([ov, self.rnn(ov, masks, hidden_state).squeeze(0)], dim=-1)
+
+    def _get_latent_dim(self) -> int:
+        return head_input_dim(self.obs_dim, self.latent_dim)
 
     def to_deployable(self, velocity_scale: float) -> DeployableStudent:
         """A batch-1 DeployableStudent carrying copies of these weights."""

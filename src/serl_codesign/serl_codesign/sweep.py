@@ -28,7 +28,7 @@ def quadratic_optimum(values: np.ndarray, grid: np.ndarray) -> tuple[int, int, n
     return int(i), int(j), fit
 
 
-def sweep(run_dir: Path, retrain: bool = False, replicas: int = 4, episode_s: float = 10.0,
+def sweep(run_dir: Path, retrain: bool = False, replicas: int = 16, episode_s: float = 10.0,
           seed: int = 777) -> dict:
     run_dir = Path(run_dir)
     preset, task, _ = preset_of(run_dir)

@@ -212,3 +212,30 @@ def test_hot_path_codec_matches_the_public_api_and_the_reference_crc() -> None:
     assert chk.crc_ok(good) and feedback_from_checked(good) == MotorFeedback.unpack(good)
     with pytest.raises(CommandValueError):
         enc.encode(1, 10, math.nan, 0.0, 0.0, 0.0, 0.0)
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.sampled_from([0, 1, 2, 0xBB, 3, 255]), st.sampled_from([0, 5, 10, 11, 3]),
+       *[st.floats(allow_nan=True, allow_infinity=True, width=64) for _ in range(5)])
+def test_c_encoder_matches_python_byte_for_byte(motor_id, mode, tau, dq, q, kp, kd) -> None:
+    """The C hot path (`_a1_exchange.encode`) gives MotorCommand.pack's bytes, clamping
+    included, and refuses (None) exactly what pack rejects with the typed error."""
+    from wow_orin_hw import _a1_exchange
+
+    args = (motor_id, mode, tau, dq, q, kp, kd)
+    got = _a1_exchange.encode(*args)
+    try:
+        want = MotorCommand(*args).pack()
+    except CommandValueError:
+        assert got is None
+    else:
+        assert got == want
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.binary(min_size=72, max_size=72))
+def test_c_crc_equals_bitwise_reference(data: bytes) -> None:
+    from wow_orin_hw import _a1_exchange
+
+    assert _a1_exchange.crc32_core(data, 18) == crc32_core_reference(data, 18)
+    assert _a1_exchange.crc32_core(data, 7) == crc32_core_reference(data, 7)

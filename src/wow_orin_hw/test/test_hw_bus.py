@@ -15,6 +15,7 @@ from wow_orin_hw.emulator import Emulator
 from wow_orin_hw.transport import CanTransport, FdTransport, TransportError
 
 from wow_orin_description import load_robot
+from wow_orin_hw import bus, transport
 
 SPEC = load_robot()
 N = SPEC.num_joints
@@ -38,13 +39,25 @@ def run(driver: A1Driver, cycles: int = 3):
     return r
 
 
-@pytest.fixture
-def pty_rig():
+@pytest.fixture(params=["threads/c", "threads/python", "single_thread/c"])
+def pty_rig(request, monkeypatch):
+    """The driver over emulated pty buses: one thread per bus with the C exchange and with
+    the pure-Python one, and one thread for all buses (C); all must classify and count
+    every fault alike."""
+    polling, path = request.param.split("/")
+    if path == "python":
+        monkeypatch.setattr(transport, "_c_exchange", None)
+        monkeypatch.setattr(transport, "_c_exchange_buses", None)
+        monkeypatch.setattr(bus, "_c_encode", None)
+    else:
+        assert transport.FAST_PATH == "c", "the C exchange was not built (setup.py ext_modules)"
     raw = load_bus_map().to_dict()
+    raw["polling"] = polling
     for b in raw["buses"]:
         b["reply_timeout_s"] = 0.05
     emu = Emulator(parse_bus_map(raw), frozen=True).start()
     driver = A1Driver(emu.host_bus_map())
+    assert driver.buses.single_thread == (polling == "single_thread")
     yield emu, driver
     driver.close()
     emu.stop()

@@ -112,6 +112,7 @@ def test_default_bus_map_is_valid_and_covers_every_joint() -> None:
     (lambda d: d["buses"][0].update(colour="red"), "unknown field"),
     (lambda d: d["buses"][0].update(transport="can", channel="c", tx_id=0x900), "tx_id"),
     (lambda d: d["buses"][0].update(reply_timeout_s=0.0), "reply_timeout_s"),
+    (lambda d: d.update(polling="fast"), "polling"),
 ])
 def test_bad_bus_maps_name_the_field(mutate, field: str) -> None:
     d = _busmap_dict()

@@ -187,9 +187,10 @@ class FeedbackChecker:
         return _FB_HOT.unpack_from(data)
 
 
-def feedback_from_checked(data: bytes | bytearray) -> MotorFeedback:
-    """MotorFeedback of a reply already checked (FeedbackChecker.crc_ok, header, id)."""
-    return _tuple_new(MotorFeedback, _FB.unpack_from(data))
+def feedback_from_checked(data: bytes | bytearray, offset: int = 0) -> MotorFeedback:
+    """MotorFeedback of a reply already checked (FeedbackChecker.crc_ok, header, id),
+    starting at `offset` in `data`."""
+    return _tuple_new(MotorFeedback, _FB.unpack_from(data, offset))
 
 
 _tuple_new = tuple.__new__

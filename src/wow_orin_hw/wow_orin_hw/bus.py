@@ -29,7 +29,12 @@ from wow_orin_hw.a1_protocol import (
     feedback_from_checked,
 )
 from wow_orin_hw.config import BusConfig
-from wow_orin_hw.transport import Transport, TransportError
+from wow_orin_hw.transport import FdTransport, Transport, TransportError, exchange_buses
+
+try:  # C encoder (same bytes as CommandEncoder; None for invalid values, which Python reports)
+    from wow_orin_hw._a1_exchange import encode as _c_encode
+except ImportError:  # pragma: no cover - only without a C compiler at build time
+    _c_encode = None
 
 OK = "ok"
 TIMEOUT = "timeout"
@@ -102,6 +107,7 @@ class BusWorker:
         self._encoder = CommandEncoder()
         self._last_values: dict[int, tuple[int, float, float, float, float, float]] = {}
         self._packets: dict[int, bytes] = {}
+        self._batch_replies = bytearray(FEEDBACK_SIZE * max(1, len(self.config.motors)))
 
     def poll(self, commands: dict[int, MotorCommand]) -> dict[int, MotorFeedback | None]:
         t0 = time.thread_time()
@@ -113,19 +119,80 @@ class BusWorker:
                                                                       float, float]]
                     ) -> list[MotorFeedback | None]:
         """`poll` without MotorCommand objects: per motor (mode, tau, dq, q, kp, kd) in
-        protocol units; a motor whose values did not change reuses its last packet."""
+        protocol units; a motor whose values did not change reuses its last packet.
+
+        Where the transport has a batch path (`exchange_batch`, the C exchange on a tty)
+        the good replies of the whole bus come back from one call; the first motor whose
+        reply is not good continues in Python exactly as after `exchange_into`."""
         t0 = time.thread_time()
-        last, packets = self._last_values, self._packets
-        out = []
+        row = self.packets_for(motor_ids, values)
+        out: list[MotorFeedback | None] = []
+        self.poll_from(motor_ids, row, 0, out)
+        self.cpu_s = time.thread_time() - t0
+        return out
+
+    def packets_for(self, motor_ids: list[int], values: list[tuple[int, float, float, float,
+                                                                      float, float]]) -> list[bytes]:
+        """The encoded command of each motor (reusing last cycle's packet if unchanged)."""
+        last, packets, c_encode = self._last_values, self._packets, _c_encode
+        row = []
         for mid, v in zip(motor_ids, values, strict=True):
             packet = packets.get(mid)
             if packet is None or last.get(mid) != v:
-                packet = bytes(self._encoder.encode(mid, *v))
+                packet = c_encode(mid, *v) if c_encode is not None else None
+                if packet is None:
+                    packet = bytes(self._encoder.encode(mid, *v))
                 packets[mid] = packet
                 last[mid] = v
-            out.append(self._exchange(mid, packet))
-        self.cpu_s = time.thread_time() - t0
-        return out
+            row.append(packet)
+        return row
+
+    def poll_from(self, motor_ids: list[int], row: list[bytes], k: int,
+                  out: list[MotorFeedback | None]) -> None:
+        """Exchange motors k.. of the bus, appending their feedback to `out`."""
+        n = len(motor_ids)
+        while k < n:
+            rest = n - k
+            if len(self._batch_replies) < rest * FEEDBACK_SIZE:
+                self._batch_replies = bytearray(rest * FEEDBACK_SIZE)
+            batch = self.transport.exchange_batch(b"".join(row[k:]), bytes(motor_ids[k:]),
+                                                  self._batch_replies, self.config.reply_timeout_s)
+            if batch is None:  # no batch path (CAN, pushed-back bytes): one by one
+                out.append(self._exchange(motor_ids[k], row[k]))
+                k += 1
+            else:
+                k = self.take_batch(motor_ids, row, k, *batch, out)
+
+    def take_batch(self, motor_ids: list[int], row: list[bytes], k: int, done: int, nread: int,
+                   error: str, out: list[MotorFeedback | None]) -> int:
+        """Book a batch exchange of motors k..: `done` good replies in `_batch_replies`,
+        then (if any is left) the failed first attempt of the next motor, classified and
+        retried in Python. Returns the index of the next motor still to exchange."""
+        replies = self._batch_replies
+        for j in range(done):
+            st = self.stats[motor_ids[k + j]]
+            st.exchanges += 1
+            st.ok += 1
+            if st.consecutive_failures:
+                st.consecutive_failures = 0
+            if st.last_outcome is not OK:
+                st.last_outcome = OK
+            out.append(feedback_from_checked(replies, j * FEEDBACK_SIZE))
+        k += done
+        if k >= len(motor_ids):
+            return k
+        st = self.stats[motor_ids[k]]
+        st.exchanges += 1
+        if error:
+            out.append(self._first_attempt_failed(st, motor_ids[k], row[k], IO_ERROR, error))
+        else:
+            # A timeout already waited the whole reply timeout in C; a partial or bad reply
+            # gets the usual wait for the rest.
+            got = bytes(replies[done * FEEDBACK_SIZE:done * FEEDBACK_SIZE + nread])
+            wait = self.config.reply_timeout_s if nread else 0.0
+            out.append(self._after_first_attempt(st, motor_ids[k], row[k], got,
+                                                 time.monotonic() + wait))
+        return k + 1
 
     def exchange(self, cmd: MotorCommand) -> MotorFeedback | None:
         """Send one command, return its validated reply or None after all retries."""
@@ -147,30 +214,40 @@ class BusWorker:
         try:
             n = tr.exchange_into(packet, self._reply, timeout)
         except TransportError as e:
+            return self._first_attempt_failed(st, motor_id, packet, IO_ERROR, str(e))
+        reply = self._reply
+        if (n == FEEDBACK_SIZE and reply[0] == 0xFE and reply[1] == 0xEE
+                and reply[2] == motor_id and self._checker.crc_ok(reply)):
+            st.ok += 1
+            if st.consecutive_failures:
+                st.consecutive_failures = 0
+            if st.last_outcome is not OK:
+                st.last_outcome = OK
+            return feedback_from_checked(reply)
+        if n < 0:  # no fast path on this transport (CAN): the general one
+            return self._exchange_general(st, motor_id, packet, timeout, 0)
+        return self._after_first_attempt(st, motor_id, packet, bytes(reply[:n]), start + timeout)
+
+    def _after_first_attempt(self, st: MotorStats, motor_id: int, packet: bytes, got: bytes,
+                             deadline: float) -> MotorFeedback | None:
+        """The first attempt did not read a good reply (`got`: what it read, maybe nothing):
+        classify it with the general receive (which waits for the rest until `deadline`),
+        then retry."""
+        if got:
+            self.transport.unread(got)
+        try:
+            fb, outcome, detail = self._receive(motor_id, deadline, st)
+        except TransportError as e:
             fb, outcome, detail = None, IO_ERROR, str(e)
-        else:
-            reply = self._reply
-            if (n == FEEDBACK_SIZE and reply[0] == 0xFE and reply[1] == 0xEE
-                    and reply[2] == motor_id and self._checker.crc_ok(reply)):
-                st.ok += 1
-                if st.consecutive_failures:
-                    st.consecutive_failures = 0
-                if st.last_outcome is not OK:
-                    st.last_outcome = OK
-                return feedback_from_checked(reply)
-            if n < 0:  # no fast path on this transport (CAN): the general one
-                return self._exchange_general(st, motor_id, packet, timeout, 0)
-            if n:
-                tr.unread(bytes(reply[:n]))
-            try:
-                fb, outcome, detail = self._receive(motor_id, start + timeout, st)
-            except TransportError as e:
-                fb, outcome, detail = None, IO_ERROR, str(e)
         if fb is not None:
             self._ok(st)
             return fb
+        return self._first_attempt_failed(st, motor_id, packet, outcome, detail)
+
+    def _first_attempt_failed(self, st: MotorStats, motor_id: int, packet: bytes, outcome: str,
+                              detail: str) -> MotorFeedback | None:
         self._failed(st, outcome, detail)
-        return self._exchange_general(st, motor_id, packet, timeout, 1)
+        return self._exchange_general(st, motor_id, packet, self.config.reply_timeout_s, 1)
 
     def _ok(self, st: MotorStats) -> None:
         st.ok += 1
@@ -238,17 +315,29 @@ class BusWorker:
         return None, outcome, detail
 
 
+def _c_exchange_buses_built() -> bool:
+    from wow_orin_hw import transport
+
+    return transport._c_exchange_buses is not None
+
+
 class BusSet:
-    """Several buses polled in parallel, one thread per bus.
+    """Several buses polled in parallel: one thread per bus (`polling="threads"`), or all
+    tty buses from the calling thread with one poll() (`"single_thread"`, the C
+    `exchange_buses`; the wire timing is the same, the thread hand-offs are gone).
 
     The hand-off uses bare locks as binary semaphores (cheaper than Events: this runs at
     the control rate). A bus whose thread has not finished within the cycle budget (a
     hung driver) is reported as missing and skipped until it finishes.
     """
 
-    def __init__(self, workers: list[BusWorker], parallel: bool = True) -> None:
+    def __init__(self, workers: list[BusWorker], parallel: bool = True,
+                 polling: str = "threads") -> None:
         self.workers = workers
-        self.parallel = parallel and len(workers) > 1
+        self.single_thread = (parallel and polling == "single_thread"
+                              and all(isinstance(w.transport, FdTransport) for w in workers)
+                              and _c_exchange_buses_built())
+        self.parallel = parallel and len(workers) > 1 and not self.single_thread
         self._jobs: list[tuple[Callable[..., Any], tuple[Any, ...]]] = [
             (dict, ()) for _ in workers]
         self._results: list[Any] = [None for _ in workers]
@@ -330,10 +419,31 @@ class BusSet:
                      ) -> list[list[MotorFeedback | None]]:
         """`cycle` in the hot-path form (`BusWorker.poll_values`): per bus a list of
         feedback in the order of its motor ids (None: failed)."""
+        if self.single_thread:
+            return self._cycle_single_thread(motor_ids, values)
         res = self._dispatch([(w.poll_values, (m, v)) for w, m, v in
                               zip(self.workers, motor_ids, values, strict=True)])
         return [r if r is not None else [None] * len(m) for r, m in zip(res, motor_ids,
                                                                         strict=True)]
+
+    def _cycle_single_thread(self, motor_ids: list[list[int]],
+                             values: list[list[tuple[int, float, float, float, float, float]]]
+                             ) -> list[list[MotorFeedback | None]]:
+        workers = self.workers
+        rows = [w.packets_for(m, v) for w, m, v in zip(workers, motor_ids, values, strict=True)]
+        for w, m in zip(workers, motor_ids, strict=True):
+            if len(w._batch_replies) < len(m) * FEEDBACK_SIZE:
+                w._batch_replies = bytearray(len(m) * FEEDBACK_SIZE)
+        res = exchange_buses([w.transport for w in workers], [b"".join(r) for r in rows],
+                             [bytes(m) for m in motor_ids], [w._batch_replies for w in workers],
+                             [w.config.reply_timeout_s for w in workers])
+        out: list[list[MotorFeedback | None]] = []
+        for i, (w, m, r) in enumerate(zip(workers, motor_ids, rows, strict=True)):
+            o: list[MotorFeedback | None] = []
+            k = 0 if res is None else w.take_batch(m, r, 0, *res[i], o)
+            w.poll_from(m, r, k, o)  # after a failure (or without the C path): in turn
+            out.append(o)
+        return out
 
     def close(self) -> None:
         self._stop = True

@@ -6,6 +6,9 @@
 #              calibration file (hw_node parameter calibration_file) after ~/calibrate
 # A CAN bus instead: transport: can, interface: socketcan, channel: can0, fd: true,
 # tx_id: 0x140, rx_id: 0x141 (tunnel framing in the package README).
+# polling: threads (one thread per bus) or single_thread (one thread, one poll() over all
+# tty buses, the C exchange; about half the driver CPU per cycle).
+polling: threads
 buses:
   - name: bus0
     transport: serial

@@ -58,10 +58,16 @@ class BusConfig:
         return self.name
 
 
+POLLING = ("threads", "single_thread")
+
+
 @dataclass(frozen=True)
 class BusMap:
     buses: tuple[BusConfig, ...]
     source: str = "<dict>"
+    # threads: one thread per bus. single_thread: one thread drives every tty bus with one
+    # poll() (same wire parallelism, no thread hand-offs; needs the C exchange, else threads).
+    polling: str = "threads"
     extra: dict[str, Any] = field(default_factory=dict, compare=False)
 
     def motors(self) -> list[tuple[BusConfig, MotorConfig]]:
@@ -83,6 +89,7 @@ class BusMap:
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = dict(self.extra)
+        out["polling"] = self.polling
         out["buses"] = [
             {**{k: v for k, v in dataclasses.asdict(b).items() if k != "motors"},
              "motors": [dataclasses.asdict(m) for m in b.motors]}
@@ -208,8 +215,11 @@ def parse_bus_map(raw: Any, source: str = "<dict>", spec: RobotSpec | None = Non
     missing = [j for j in spec.joint_names if j not in seen_joints]
     if missing:
         raise _err(source, "buses", f"joints without a motor: {missing}")
-    extra = {k: v for k, v in raw.items() if k != "buses"}
-    return BusMap(buses=tuple(buses), source=source, extra=extra)
+    polling = raw.get("polling", "threads")
+    if polling not in POLLING:
+        raise _err(source, "polling", f"{polling!r} not one of {POLLING}")
+    extra = {k: v for k, v in raw.items() if k not in ("buses", "polling")}
+    return BusMap(buses=tuple(buses), source=source, polling=polling, extra=extra)
 
 
 def load_bus_map(path: str | Path | None = None, spec: RobotSpec | None = None) -> BusMap:

@@ -75,7 +75,7 @@ class A1Driver:
             self.transports = opened
         workers = [BusWorker(b, t) for b, t in zip(self.busmap.buses, self.transports,
                                                    strict=True)]
-        self.buses = BusSet(workers, parallel=self.parallel)
+        self.buses = BusSet(workers, parallel=self.parallel, polling=self.busmap.polling)
         n = len(self.drives)
         self._pos = [NAN] * n
         self._vel = [NAN] * n

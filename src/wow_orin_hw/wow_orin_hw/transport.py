@@ -27,7 +27,14 @@ from abc import ABC, abstractmethod
 
 from wow_orin_hw.a1_protocol import HEADER
 
+try:  # the C hot path (setup.py builds it; optional, the pure-Python path is equivalent)
+    from wow_orin_hw._a1_exchange import exchange as _c_exchange
+    from wow_orin_hw._a1_exchange import exchange_buses as _c_exchange_buses
+except ImportError:  # pragma: no cover - only without a C compiler at build time
+    _c_exchange = _c_exchange_buses = None
+
 _HEAD0 = HEADER[0]
+FAST_PATH = "c" if _c_exchange is not None else "python"
 
 
 class TransportError(OSError):
@@ -61,6 +68,15 @@ class Transport(ABC):
         0 on timeout, or -1 when this transport has no fast path (use send / receive).
         Bytes that do not form a packet are for `unread` and `receive` to sort out."""
         return -1
+
+    def exchange_batch(self, packets: bytes, ids: bytes, replies: bytearray,
+                       timeout: float) -> tuple[int, int, str] | None:
+        """Hot path for several motors in one call: `exchange_into` for each 34-byte packet
+        in turn, stopping at the first reply that is not a valid 78-byte packet from its
+        id. (done, nread, error): `done` motors answered (reply j at replies[78 j]); motor
+        `done` (if < len(ids)) failed with `nread` bytes in its slot, or with the transport
+        error `error` (non-empty). None: no batch path here."""
+        return None
 
     @abstractmethod
     def close(self) -> None: ...
@@ -107,6 +123,14 @@ class FdTransport(Transport):
         if not n:
             raise TransportError("end of file on the bus")
         return n
+
+    def exchange_batch(self, packets: bytes, ids: bytes, replies: bytearray,
+                       timeout: float) -> tuple[int, int, str] | None:
+        """In C without the GIL (`_a1_exchange.c`): one write, poll, read and CRC check
+        per motor, the GIL taken once for the bus's whole cycle."""
+        if _c_exchange is None or self._buf:
+            return None
+        return _batch_result(*_c_exchange(self._fd, packets, ids, replies, _ms(timeout)))
 
     def _iov_for(self, reply: bytearray) -> tuple[bytearray]:
         iov = self._iov
@@ -221,6 +245,32 @@ class SerialTransport(FdTransport):
 
     def close(self) -> None:
         self._serial.close()
+
+
+def _ms(timeout: float) -> int:
+    return max(1, int(timeout * 1000 + 0.999))
+
+
+def _batch_result(done: int, nread: int, err: int) -> tuple[int, int, str]:
+    if err:  # EIO: the other side of a pty went away
+        return done, 0, f"exchange failed: {os.strerror(err)}"
+    if nread < 0:
+        return done, 0, "end of file on the bus"
+    return done, nread, ""
+
+
+def exchange_buses(transports: list[Transport], packets: list[bytes], ids: list[bytes],
+                   replies: list[bytearray], timeouts: list[float]
+                   ) -> list[tuple[int, int, str]] | None:
+    """`exchange_batch` of several tty buses at once from the calling thread (C
+    `exchange_buses`: one poll() over the buses, each bus's next command written as soon as
+    its reply is in). None if a bus cannot take this path (CAN, pushed-back bytes)."""
+    if _c_exchange_buses is None or not all(isinstance(t, FdTransport) and not t._buf
+                                            for t in transports):
+        return None
+    res = _c_exchange_buses(tuple(t.fileno() for t in transports), packets, ids, replies,
+                            tuple(_ms(t) for t in timeouts))
+    return [_batch_result(*r) for r in res]
 
 
 _FD_LENGTHS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64)

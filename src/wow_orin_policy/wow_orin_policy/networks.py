@@ -1,5 +1,8 @@
 """The deployable student: velocity estimator + GRU + MLP head, one TorchScript module.
 
+The head acts on the paper's state s_t = (o_t, v̂_t, y_t): the current observation, the
+estimated base velocity and the GRU's summary of the history (SERL §III, phase 2).
+
 Training (serl_codesign's rsl_rl student model) and deployment (student.pt in a bundle)
 share this definition. At batch 1 the module keeps its GRU hidden state as a buffer:
 `forward(o_t) -> [action (9), v̂_t (3)]`, `reset()` zeroes the memory.
@@ -23,8 +26,13 @@ def mlp(sizes: list[int], activation: type[nn.Module] = nn.ELU) -> nn.Sequential
     return nn.Sequential(*layers)
 
 
+def head_input_dim(obs_dim: int, rnn_hidden_dim: int) -> int:
+    """Width of s_t = (o_t, v̂_t, y_t), the head's input."""
+    return obs_dim + VELOCITY_DIM + rnn_hidden_dim
+
+
 class DeployableStudent(nn.Module):
-    """o_t -> estimator -> v̂_t; GRU over (o_t, v̂_t) -> y_t; head(y_t) -> action."""
+    """o_t -> estimator -> v̂_t; GRU over (o_t, v̂_t) -> y_t; head(o_t, v̂_t, y_t) -> action."""
 
     def __init__(self, obs_dim: int, estimator_dims: list[int], rnn_hidden_dim: int, head_dims: list[int],
                  velocity_scale: float = 2.0):
@@ -33,14 +41,15 @@ class DeployableStudent(nn.Module):
         self.velocity_scale = velocity_scale  # the estimator predicts v × scale (as in privileged obs)
         self.estimator = mlp([obs_dim, *estimator_dims, VELOCITY_DIM])
         self.rnn = nn.GRU(obs_dim + VELOCITY_DIM, rnn_hidden_dim, num_layers=1)
-        self.head = mlp([rnn_hidden_dim, *head_dims, ACTION_DIM])
+        self.head = mlp([head_input_dim(obs_dim, rnn_hidden_dim), *head_dims, ACTION_DIM])
         self.register_buffer("hidden_state", torch.zeros(1, 1, rnn_hidden_dim))
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         v = self.estimator(obs)
-        y, h = self.rnn(torch.cat([obs, v], dim=-1).unsqueeze(0), self.hidden_state)
+        ov = torch.cat([obs, v], dim=-1)
+        y, h = self.rnn(ov.unsqueeze(0), self.hidden_state)
         self.hidden_state[:] = h
-        action = self.head(y.squeeze(0))
+        action = self.head(torch.cat([ov, y.squeeze(0)], dim=-1))
         return torch.cat([action, v / self.velocity_scale], dim=-1)
 
     @torch.jit.export
