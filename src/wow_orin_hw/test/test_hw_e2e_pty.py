@@ -12,9 +12,10 @@ from wow_orin_hw.config import DEFAULT_BUS_MAP
 KP_SCALE = 2048
 
 
-def bus_map() -> dict:
+def bus_map(polling: str) -> dict:
     """The shipped bus map with non-trivial directions/offsets and emulator-friendly timeouts."""
     raw = yaml.safe_load(DEFAULT_BUS_MAP.read_text())
+    raw["polling"] = polling
     for bi, b in enumerate(raw["buses"]):
         b["reply_timeout_s"] = 0.05
         for k, m in enumerate(b["motors"]):
@@ -22,15 +23,17 @@ def bus_map() -> dict:
     return raw
 
 
-@pytest.fixture(scope="module")
-def rig(tmp_path_factory):
-    env = domain_env(__name__)
+@pytest.fixture(scope="module", params=["threads", "single_thread"])
+def rig(request, tmp_path_factory):
+    """The node with one thread per bus, then with one thread for all buses."""
+    env = domain_env(f"{__name__}.{request.param}")
     with pytest.MonkeyPatch.context() as mp:
         for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"):
             mp.setenv(k, env[k])
-        r = Rig(tmp_path_factory.mktemp("pty"), env, bus_map(),
+        tmp = tmp_path_factory.mktemp("pty")
+        r = Rig(tmp, env, bus_map(request.param),
                 {"rate_hz": 50.0, "watchdog_timeout_s": 0.5,
-                 "calibration_file": str(tmp_path_factory.getbasetemp() / "cal.yaml")},
+                 "calibration_file": str(tmp / "cal.yaml")},
                 emulator_process=True)
         try:
             yield r
@@ -56,6 +59,9 @@ def test_joint_states_report_emulated_joints_through_the_transmissions(rig: Rig)
     rig.wait(ok, what="joint states matching the emulated rotors")
     assert list(rig.joint_state.name) == SPEC.joint_names
     assert rig.mode() in ("idle", "")
+    rig.wait(lambda: rig.controller.get("polling") == rig.busmap["polling"],
+             what=f"/diagnostics reporting polling {rig.busmap['polling']}")
+    assert rig.controller["exchange"] == "c"
 
 
 def test_commands_reach_each_motor_with_rotor_side_values(rig: Rig) -> None:

@@ -36,7 +36,7 @@ from wow_orin_hw.calibration import compute_offsets, write_offsets
 from wow_orin_hw.config import ConfigError, load_bus_map, load_offsets
 from wow_orin_hw.driver import A1Driver
 from wow_orin_hw.safety import Mode, MotorHealth, Safety, SafetyConfig
-from wow_orin_hw.transport import TransportError
+from wow_orin_hw.transport import FAST_PATH, TransportError
 
 NAN = float("nan")
 _DAMPING = "\0damping request"  # _parse_command's marker (never a rejection reason)
@@ -362,7 +362,9 @@ class HwNode(Node):
                       kv("command_age_s", f"{self._now() - self.cmd_time:.3f}"),
                       kv("rejected_commands", self.rejected),
                       kv("damping_requests", self.damping_requests),
-                      kv("last_rejected", self.last_reject)]
+                      kv("last_rejected", self.last_reject),
+                      kv("polling", "single_thread" if self.driver.buses.single_thread else "threads"),
+                      kv("exchange", FAST_PATH)]
         arr.status.append(top)
         for i, name in enumerate(self.names):
             bi, mid = self.driver.slots[i]
