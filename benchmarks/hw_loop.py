@@ -245,6 +245,9 @@ def bench_cycle(cycles: int, polling: str) -> dict[str, float]:
         "fraction_excluding_pty_syscalls_mean": (total_i - sys_c) / CYCLE_WIRE_S,
         # Bare os.write + poll + os.read per motor on the same ptys, one thread, no driver.
         "io_floor_per_motor_us_median": floor * 1e6,
+        # The same for the cycle's 9 exchanges: what any driver that blocks for each reply
+        # pays in syscalls alone, as a fraction of the wire time.
+        "io_floor_fraction_of_wire_time": n * floor / CYCLE_WIRE_S,
     }
 
 

@@ -38,7 +38,9 @@ def _distill(a: argparse.Namespace) -> int:
     from serl_codesign.distill import distill
 
     init = Path(a.init_from) if a.init_from else None
-    print(json.dumps(distill(Path(a.run), a.design, a.iterations, init_from=init, learning_rate=a.learning_rate)))
+    out = Path(a.out) if a.out else None
+    print(json.dumps(distill(Path(a.run), a.design, a.iterations, out_dir=out, init_from=init,
+                             learning_rate=a.learning_rate)))
     return 0
 
 
@@ -72,6 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     d.add_argument("--run", required=True)
     d.add_argument("--design", default="best", help="'best' or THIGH,SHIN")
     d.add_argument("--iterations", type=int, default=None)
+    d.add_argument("--out", default=None, help="output folder (default RUN/distill)")
     d.add_argument("--init-from", help="continue training this student.pt (from an earlier distill)")
     d.add_argument("--learning-rate", type=float, default=None, help="override the distillation learning rate")
     d.set_defaults(func=_distill)
