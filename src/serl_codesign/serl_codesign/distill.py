@@ -77,7 +77,7 @@ def distill_cfg(teacher_actor_cfg: dict, steps_per_env: int = 24) -> dict:
                       "gradient_length": max(1, steps_per_env // 4), "learning_rate": 1e-3, "max_grad_norm": 1.0,
                       "loss_type": "mse", "estimator_coef": 1.0},
         "student": {"class_name": "serl_codesign.student:StudentModel", "hidden_dims": [128, 64],
-                    "activation": "elu", "obs_normalization": False, "rnn_type": "gru", "rnn_hidden_dim": 128,
+                    "activation": "elu", "obs_normalization": False, "rnn_type": "gru", "rnn_hidden_dim": 64,
                     "rnn_num_layers": 1, "estimator_dims": [64, 32],
                     "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": 0.1,
                                          "std_type": "scalar", "learn_std": False}},

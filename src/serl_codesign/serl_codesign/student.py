@@ -1,5 +1,5 @@
-"""The student for rsl_rl's distillation: GRU over o_t -> y_t; velocity estimator on
-(o_t, y_t) -> v̂_t; MLP head on s_t = (o_t, v̂_t, y_t) -> action. Same layers as wow_orin_policy's DeployableStudent,
+"""The student for rsl_rl's distillation: o_t -> velocity estimator -> v̂_t; GRU over
+(o_t, v̂_t) -> y_t; MLP head -> action. Same layers as wow_orin_policy's DeployableStudent,
 into which `to_deployable()` copies them for the bundle."""
 
 from __future__ import annotations
@@ -8,8 +8,9 @@ import copy
 
 import torch
 from rsl_rl.models import RNNModel
+from rsl_rl.modules import RNN
 from tensordict import TensorDict
-from wow_orin_policy.networks import VELOCITY_DIM, DeployableStudent, head_input_dim, mlp
+from wow_orin_policy.networks import VELOCITY_DIM, DeployableStudent, mlp
 
 
 class StudentModel(RNNModel):
@@ -21,18 +22,15 @@ class StudentModel(RNNModel):
         super().__init__(obs, obs_groups, obs_set, output_dim, rnn_type=rnn_type, rnn_hidden_dim=rnn_hidden_dim,
                          rnn_num_layers=rnn_num_layers, **kwargs)
         self.estimator_dims = list(estimator_dims)
-        self.estimator = mlp([self.obs_dim + rnn_hidden_dim, *self.estimator_dims, VELOCITY_DIM])
+        self.estimator = mlp([self.obs_dim, *self.estimator_dims, VELOCITY_DIM])
+        self.rnn = RNN(self.obs_dim + VELOCITY_DIM, rnn_hidden_dim, rnn_num_layers, rnn_type)
         self.velocity_estimate: torch.Tensor | None = None
 
     def get_latent(self, obs: TensorDict, masks=None, hidden_state=None) -> torch.Tensor:
         o = obs["policy"]
-        y = self.rnn(o, masks, hidden_state).squeeze(0)
-        v = self.estimator(torch.cat([o, y], dim=-1))
+        v = self.estimator(o)
         self.velocity_estimate = v  # read by EstimatorDistillation's loss
-        return torch.cat([o, v, y], dim=-1)
-
-    def _get_latent_dim(self) -> int:
-        return head_input_dim(self.obs_dim, self.latent_dim)
+        return self.rnn(torch.cat([o, v], dim=-1), masks, hidden_state).squeeze(0)
 
     def to_deployable(self, velocity_scale: float) -> DeployableStudent:
         """A batch-1 DeployableStudent carrying copies of these weights."""

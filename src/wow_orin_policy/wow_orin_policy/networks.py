@@ -1,9 +1,4 @@
-"""The deployable student: GRU + velocity estimator + MLP head, one TorchScript module.
-
-The head acts on the paper's state s_t = (o_t, v̂_t, y_t) (SERL §III, phase 2): the current
-observation, the estimated base velocity and the GRU's summary y_t of the history. The
-estimator reads (o_t, y_t): base velocity is not observable from one frame of
-proprioception, but it is from its history, which y_t carries.
+"""The deployable student: velocity estimator + GRU + MLP head, one TorchScript module.
 
 Training (serl_codesign's rsl_rl student model) and deployment (student.pt in a bundle)
 share this definition. At batch 1 the module keeps its GRU hidden state as a buffer:
@@ -28,30 +23,24 @@ def mlp(sizes: list[int], activation: type[nn.Module] = nn.ELU) -> nn.Sequential
     return nn.Sequential(*layers)
 
 
-def head_input_dim(obs_dim: int, rnn_hidden_dim: int) -> int:
-    """Width of s_t = (o_t, v̂_t, y_t), the head's input."""
-    return obs_dim + VELOCITY_DIM + rnn_hidden_dim
-
-
 class DeployableStudent(nn.Module):
-    """GRU over o_t -> y_t; estimator(o_t, y_t) -> v̂_t; head(o_t, v̂_t, y_t) -> action."""
+    """o_t -> estimator -> v̂_t; GRU over (o_t, v̂_t) -> y_t; head(y_t) -> action."""
 
     def __init__(self, obs_dim: int, estimator_dims: list[int], rnn_hidden_dim: int, head_dims: list[int],
                  velocity_scale: float = 2.0):
         super().__init__()
         self.obs_dim = obs_dim
         self.velocity_scale = velocity_scale  # the estimator predicts v × scale (as in privileged obs)
-        self.estimator = mlp([obs_dim + rnn_hidden_dim, *estimator_dims, VELOCITY_DIM])
-        self.rnn = nn.GRU(obs_dim, rnn_hidden_dim, num_layers=1)
-        self.head = mlp([head_input_dim(obs_dim, rnn_hidden_dim), *head_dims, ACTION_DIM])
+        self.estimator = mlp([obs_dim, *estimator_dims, VELOCITY_DIM])
+        self.rnn = nn.GRU(obs_dim + VELOCITY_DIM, rnn_hidden_dim, num_layers=1)
+        self.head = mlp([rnn_hidden_dim, *head_dims, ACTION_DIM])
         self.register_buffer("hidden_state", torch.zeros(1, 1, rnn_hidden_dim))
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        y, h = self.rnn(obs.unsqueeze(0), self.hidden_state)
+        v = self.estimator(obs)
+        y, h = self.rnn(torch.cat([obs, v], dim=-1).unsqueeze(0), self.hidden_state)
         self.hidden_state[:] = h
-        oy = torch.cat([obs, y.squeeze(0)], dim=-1)
-        v = self.estimator(oy)
-        action = self.head(torch.cat([obs, v, y.squeeze(0)], dim=-1))
+        action = self.head(y.squeeze(0))
         return torch.cat([action, v / self.velocity_scale], dim=-1)
 
     @torch.jit.export
