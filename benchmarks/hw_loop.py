@@ -126,17 +126,16 @@ class _Split:
             return n
         self._saved.append((transport.FdTransport, "exchange_into", orig_x))
         transport.FdTransport.exchange_into = exchange_into
-        for name in ("_c_exchange", "_c_exchange_buses"):  # C: syscalls + a few ns of CRC
-            orig_c = getattr(transport, name)
-            if orig_c is not None:
-                def c_call(*a, _orig=orig_c):  # noqa: ANN002, ANN202
-                    t0 = clock()
-                    r = _orig(*a)
-                    split.sys_s += clock() - t0
-                    split.calls += 1
-                    return r
-                self._saved.append((transport, name, orig_c))
-                setattr(transport, name, c_call)
+        orig_c = transport._c_exchange_buses
+        if orig_c is not None:  # the C exchange: its syscalls plus a few ns of CRC
+            def c_call(*a):  # noqa: ANN002, ANN202
+                t0 = clock()
+                r = orig_c(*a)
+                split.sys_s += clock() - t0
+                split.calls += 1
+                return r
+            self._saved.append((transport, "_c_exchange_buses", orig_c))
+            transport._c_exchange_buses = c_call
         if bus._c_encode is not None:
             patch(bus, "_c_encode", "codec_s")
         patch(a1_protocol.CommandEncoder, "encode", "codec_s")
@@ -260,7 +259,7 @@ def main() -> int:
                     help="measure the pure-Python exchange instead of the C one")
     args = ap.parse_args()
     if args.python_path:
-        transport._c_exchange = transport._c_exchange_buses = bus._c_encode = None
+        transport._c_exchange_buses = bus._c_encode = None
     load0 = os.getloadavg()
     out = {"benchmark": "hw_loop", "codec": bench_codec(args.codec_n),
            "cycle": bench_cycle(args.cycles, "threads"),
@@ -270,7 +269,7 @@ def main() -> int:
                        "loadavg_1min_start": load0[0], "loadavg_1min": os.getloadavg()[0],
                        "machine": platform.machine(),
                        "buses": 3, "motors": 9, "transport": "pty (os.openpty)",
-                       "exchange": "c" if transport._c_exchange is not None else "python"}}
+                       "exchange": "c" if transport._c_exchange_buses is not None else "python"}}
     if args.json:
         print(json.dumps(out))
     else:

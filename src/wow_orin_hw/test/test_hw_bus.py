@@ -46,7 +46,6 @@ def pty_rig(request, monkeypatch):
     every fault alike."""
     polling, path = request.param.split("/")
     if path == "python":
-        monkeypatch.setattr(transport, "_c_exchange", None)
         monkeypatch.setattr(transport, "_c_exchange_buses", None)
         monkeypatch.setattr(bus, "_c_encode", None)
     else:

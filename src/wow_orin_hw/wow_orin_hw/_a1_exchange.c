@@ -4,16 +4,15 @@
  * with one thread per bus those hand-offs (and the cold caches after each blocked poll), not
  * the codec, set the driver's CPU per cycle. Here a bus thread takes the GIL once per cycle.
  *
- * exchange(fd, packets, ids, replies, timeout_ms) -> (done, nread, errno)
- *   packets: n commands of 34 bytes back to back (already encoded, CRC included)
- *   ids:     n motor ids (bytes), the id each reply must carry
- *   replies: writable buffer of n * 78 bytes; reply k lands at k * 78
- *   For k = 0 .. n-1: one write, one poll, one read of at most 78 bytes (the same steps as
- *   FdTransport.exchange_into). A reply of 78 bytes with header FE EE, the right id and a
- *   good STM32 CRC counts as done; anything else stops the loop and returns (k, nread) with
- *   the bytes read left in reply k for the Python general path (timeout: nread = 0). An OS
- *   error on motor k returns its errno (0 otherwise); end of file returns nread = -1.
- *   (n, 0, 0) when every motor answered.
+ * exchange_buses(fds, packets, ids, replies, timeouts_ms) -> ((done, nread, errno), ...)
+ *   per bus: packets, n commands of 34 bytes back to back (encoded, CRC included); ids, the
+ *   n motor ids (bytes) the replies must carry; replies, a writable n * 78-byte buffer
+ *   (reply k at k * 78). Per motor: one write, a poll, one read of at most 78 bytes (the
+ *   steps of FdTransport.exchange_into). A reply of 78 bytes with header FE EE, the right id
+ *   and a good STM32 CRC counts as done; anything else stops that bus and returns (k, nread)
+ *   with the bytes read left in reply k for the Python general path (timeout: nread = 0).
+ *   An OS error on motor k returns its errno (0 otherwise); end of file returns nread = -1.
+ *   (n, 0, 0) when every motor of the bus answered. One bus is a batch of one.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -79,46 +78,6 @@ static int write_all(int fd, const uint8_t *p, size_t n, int timeout_ms) {
     return 0;
 }
 
-static PyObject *exchange(PyObject *self, PyObject *args) {
-    int fd, timeout_ms;
-    Py_buffer packets, ids, replies;
-    if (!PyArg_ParseTuple(args, "iy*y*w*i", &fd, &packets, &ids, &replies, &timeout_ms)) return NULL;
-    Py_ssize_t n = ids.len;
-    if (packets.len != n * COMMAND_SIZE || replies.len < n * FEEDBACK_SIZE) {
-        PyBuffer_Release(&packets); PyBuffer_Release(&ids); PyBuffer_Release(&replies);
-        PyErr_Format(PyExc_ValueError, "exchange: %zd ids need %zd packet bytes (got %zd) and "
-                     "%zd reply bytes (got %zd)", n, n * COMMAND_SIZE, packets.len,
-                     n * FEEDBACK_SIZE, replies.len);
-        return NULL;
-    }
-    const uint8_t *pk = packets.buf, *id = ids.buf;
-    uint8_t *rp = replies.buf;
-    Py_ssize_t k = 0;
-    ssize_t nread = 0;
-    int err = 0;
-    Py_BEGIN_ALLOW_THREADS
-    for (; k < n; k++) {
-        uint8_t *r = rp + k * FEEDBACK_SIZE;
-        if (write_all(fd, pk + k * COMMAND_SIZE, COMMAND_SIZE, timeout_ms) < 0) { err = errno; break; }
-        struct pollfd pfd = {fd, POLLIN, 0};
-        int pr;
-        do pr = poll(&pfd, 1, timeout_ms); while (pr < 0 && errno == EINTR);
-        if (pr < 0) { err = errno; break; }
-        if (pr == 0) { nread = 0; break; }  /* timeout */
-        do nread = read(fd, r, FEEDBACK_SIZE); while (nread < 0 && errno == EINTR);
-        if (nread < 0) {
-            if (errno == EAGAIN) { nread = 0; break; }  /* spurious wake-up: the caller waits */
-            err = errno; break;
-        }
-        if (nread == 0) { nread = -1; break; }  /* end of file */
-        if (nread != FEEDBACK_SIZE || !reply_ok(r, id[k])) break;
-        nread = 0;
-    }
-    Py_END_ALLOW_THREADS
-    PyBuffer_Release(&packets); PyBuffer_Release(&ids); PyBuffer_Release(&replies);
-    return Py_BuildValue("nni", k, (Py_ssize_t)(err ? 0 : nread), err);
-}
-
 static long long now_ns(void) {
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
@@ -127,13 +86,11 @@ static long long now_ns(void) {
 
 #define MAX_BUSES 8
 
-/* exchange_buses(fds, packets, ids, replies, timeouts_ms) -> ((done, nread, errno), ...)
- *
- * `exchange` for several buses at once from one thread: every bus's first command is
- * written, then one poll() over all waiting buses; each reply that arrives is read and
- * checked and that bus's next command written at once, so the buses run in parallel on
- * the wire as with one thread per bus, but with one thread and no hand-offs. A bus stops
- * at its first bad reply exactly as in `exchange`; the others go on. */
+/* exchange_buses (contract at the top of the file): every bus's first command is written,
+ * then one poll() over all waiting buses; each reply that arrives is read and checked and
+ * that bus's next command written at once, so several buses run in parallel on the wire
+ * from one thread with no hand-offs. A bus stops at its first bad reply; the others go on.
+ * A bus thread (polling: threads) calls it with its own bus alone. */
 static PyObject *exchange_buses(PyObject *self, PyObject *args) {
     PyObject *fds_o, *pk_o, *id_o, *rp_o, *tm_o;
     if (!PyArg_ParseTuple(args, "OOOOO", &fds_o, &pk_o, &id_o, &rp_o, &tm_o)) return NULL;
@@ -283,7 +240,6 @@ static PyObject *crc(PyObject *self, PyObject *args) {
 }
 
 static PyMethodDef methods[] = {
-    {"exchange", exchange, METH_VARARGS, "exchange(fd, packets, ids, replies, timeout_ms) -> (done, nread, errno)"},
     {"exchange_buses", exchange_buses, METH_VARARGS,
      "exchange_buses(fds, packets, ids, replies, timeouts_ms) -> ((done, nread, errno), ...)"},
     {"encode", encode, METH_VARARGS,

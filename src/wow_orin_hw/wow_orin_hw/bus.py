@@ -29,7 +29,7 @@ from wow_orin_hw.a1_protocol import (
     feedback_from_checked,
 )
 from wow_orin_hw.config import BusConfig
-from wow_orin_hw.transport import FdTransport, Transport, TransportError, exchange_buses
+from wow_orin_hw.transport import Transport, TransportError, can_exchange_buses, exchange_buses
 
 try:  # C encoder (same bytes as CommandEncoder; None for invalid values, which Python reports)
     from wow_orin_hw._a1_exchange import encode as _c_encode
@@ -107,7 +107,7 @@ class BusWorker:
         self._encoder = CommandEncoder()
         self._last_values: dict[int, tuple[int, float, float, float, float, float]] = {}
         self._packets: dict[int, bytes] = {}
-        self._batch_replies = bytearray(FEEDBACK_SIZE * max(1, len(self.config.motors)))
+        self._batch_replies = bytearray(FEEDBACK_SIZE * len(self.config.motors))  # C replies
 
     def poll(self, commands: dict[int, MotorCommand]) -> dict[int, MotorFeedback | None]:
         t0 = time.thread_time()
@@ -152,9 +152,6 @@ class BusWorker:
         """Exchange motors k.. of the bus, appending their feedback to `out`."""
         n = len(motor_ids)
         while k < n:
-            rest = n - k
-            if len(self._batch_replies) < rest * FEEDBACK_SIZE:
-                self._batch_replies = bytearray(rest * FEEDBACK_SIZE)
             batch = self.transport.exchange_batch(b"".join(row[k:]), bytes(motor_ids[k:]),
                                                   self._batch_replies, self.config.reply_timeout_s)
             if batch is None:  # no batch path (CAN, pushed-back bytes): one by one
@@ -172,11 +169,7 @@ class BusWorker:
         for j in range(done):
             st = self.stats[motor_ids[k + j]]
             st.exchanges += 1
-            st.ok += 1
-            if st.consecutive_failures:
-                st.consecutive_failures = 0
-            if st.last_outcome is not OK:
-                st.last_outcome = OK
+            self._ok(st)
             out.append(feedback_from_checked(replies, j * FEEDBACK_SIZE))
         k += done
         if k >= len(motor_ids):
@@ -315,12 +308,6 @@ class BusWorker:
         return None, outcome, detail
 
 
-def _c_exchange_buses_built() -> bool:
-    from wow_orin_hw import transport
-
-    return transport._c_exchange_buses is not None
-
-
 class BusSet:
     """Several buses polled in parallel: one thread per bus (`polling="threads"`), or all
     tty buses from the calling thread with one poll() (`"single_thread"`, the C
@@ -335,8 +322,7 @@ class BusSet:
                  polling: str = "threads") -> None:
         self.workers = workers
         self.single_thread = (parallel and polling == "single_thread"
-                              and all(isinstance(w.transport, FdTransport) for w in workers)
-                              and _c_exchange_buses_built())
+                              and can_exchange_buses([w.transport for w in workers]))
         self.parallel = parallel and len(workers) > 1 and not self.single_thread
         self._jobs: list[tuple[Callable[..., Any], tuple[Any, ...]]] = [
             (dict, ()) for _ in workers]
@@ -431,9 +417,6 @@ class BusSet:
                              ) -> list[list[MotorFeedback | None]]:
         workers = self.workers
         rows = [w.packets_for(m, v) for w, m, v in zip(workers, motor_ids, values, strict=True)]
-        for w, m in zip(workers, motor_ids, strict=True):
-            if len(w._batch_replies) < len(m) * FEEDBACK_SIZE:
-                w._batch_replies = bytearray(len(m) * FEEDBACK_SIZE)
         res = exchange_buses([w.transport for w in workers], [b"".join(r) for r in rows],
                              [bytes(m) for m in motor_ids], [w._batch_replies for w in workers],
                              [w.config.reply_timeout_s for w in workers])

@@ -28,13 +28,12 @@ from abc import ABC, abstractmethod
 from wow_orin_hw.a1_protocol import HEADER
 
 try:  # the C hot path (setup.py builds it; optional, the pure-Python path is equivalent)
-    from wow_orin_hw._a1_exchange import exchange as _c_exchange
     from wow_orin_hw._a1_exchange import exchange_buses as _c_exchange_buses
 except ImportError:  # pragma: no cover - only without a C compiler at build time
-    _c_exchange = _c_exchange_buses = None
+    _c_exchange_buses = None
 
 _HEAD0 = HEADER[0]
-FAST_PATH = "c" if _c_exchange is not None else "python"
+FAST_PATH = "c" if _c_exchange_buses is not None else "python"
 
 
 class TransportError(OSError):
@@ -128,9 +127,8 @@ class FdTransport(Transport):
                        timeout: float) -> tuple[int, int, str] | None:
         """In C without the GIL (`_a1_exchange.c`): one write, poll, read and CRC check
         per motor, the GIL taken once for the bus's whole cycle."""
-        if _c_exchange is None or self._buf:
-            return None
-        return _batch_result(*_c_exchange(self._fd, packets, ids, replies, _ms(timeout)))
+        res = exchange_buses([self], [packets], [ids], [replies], [timeout])
+        return None if res is None else res[0]
 
     def _iov_for(self, reply: bytearray) -> tuple[bytearray]:
         iov = self._iov
@@ -259,14 +257,18 @@ def _batch_result(done: int, nread: int, err: int) -> tuple[int, int, str]:
     return done, nread, ""
 
 
+def can_exchange_buses(transports: list[Transport]) -> bool:
+    """Whether the C exchange is built and every transport is a tty (a file descriptor)."""
+    return _c_exchange_buses is not None and all(isinstance(t, FdTransport) for t in transports)
+
+
 def exchange_buses(transports: list[Transport], packets: list[bytes], ids: list[bytes],
                    replies: list[bytearray], timeouts: list[float]
                    ) -> list[tuple[int, int, str]] | None:
     """`exchange_batch` of several tty buses at once from the calling thread (C
     `exchange_buses`: one poll() over the buses, each bus's next command written as soon as
     its reply is in). None if a bus cannot take this path (CAN, pushed-back bytes)."""
-    if _c_exchange_buses is None or not all(isinstance(t, FdTransport) and not t._buf
-                                            for t in transports):
+    if not can_exchange_buses(transports) or any(t._buf for t in transports):
         return None
     res = _c_exchange_buses(tuple(t.fileno() for t in transports), packets, ids, replies,
                             tuple(_ms(t) for t in timeouts))
