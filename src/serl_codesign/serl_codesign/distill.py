@@ -67,7 +67,7 @@ class EstimatorDistillation(Distillation):
         return {"behavior": behavior_sum / cnt, "estimator": estimator_sum / cnt}
 
 
-def distill_cfg(teacher_actor_cfg: dict, steps_per_env: int = 24) -> dict:
+def distill_cfg(teacher_actor_cfg: dict, steps_per_env: int = 24, estimator_memory: bool = False) -> dict:
     return {
         "num_steps_per_env": steps_per_env,
         "save_interval": 10**9,
@@ -78,11 +78,23 @@ def distill_cfg(teacher_actor_cfg: dict, steps_per_env: int = 24) -> dict:
                       "loss_type": "mse", "estimator_coef": 1.0},
         "student": {"class_name": "serl_codesign.student:StudentModel", "hidden_dims": [128, 64],
                     "activation": "elu", "obs_normalization": False, "rnn_type": "gru", "rnn_hidden_dim": 64,
-                    "rnn_num_layers": 1, "estimator_dims": [64, 32],
+                    "rnn_num_layers": 1, "estimator_dims": [64, 32], "estimator_memory": estimator_memory,
                     "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": 0.1,
                                          "std_type": "scalar", "learn_std": False}},
         "teacher": copy.deepcopy(teacher_actor_cfg),
     }
+
+
+def load_widened(model: nn.Module, state: dict[str, torch.Tensor]) -> None:
+    """Load `state` into `model`, where a weight of `model` may take more inputs than the
+    saved one (an estimator given the GRU state as well): the new inputs start at zero
+    weight, so the loaded student behaves exactly as it did and learns to use them."""
+    own = model.state_dict()
+    for k, w in state.items():
+        t = own.get(k)
+        if t is not None and w.dim() == 2 and t.shape[0] == w.shape[0] and t.shape[1] > w.shape[1]:
+            state[k] = torch.cat([w, w.new_zeros(w.shape[0], t.shape[1] - w.shape[1])], dim=1)
+    model.load_state_dict(state)
 
 
 def parse_design(run_dir: Path, design: str) -> tuple[float, float]:
@@ -108,7 +120,7 @@ def student_stats(env: SerlEnv, policy, speed: float, seed: int) -> dict:
 
 def distill(run_dir: Path, design: str = "best", iterations: int | None = None, num_envs: int = 512,
             seed: int = 0, out_dir: Path | None = None, init_from: Path | None = None,
-            learning_rate: float | None = None) -> dict:
+            learning_rate: float | None = None, estimator_memory: bool = False) -> dict:
     """Distil the run's teacher; `init_from` (a previous distill's student.pt) continues
     training that student instead of starting from random weights."""
     run_dir = Path(run_dir)
@@ -120,7 +132,7 @@ def distill(run_dir: Path, design: str = "best", iterations: int | None = None, 
     torch.manual_seed(seed)
     torch.set_num_threads(preset.torch_threads)
     env = make_env(preset, task, np.array([[t, s]]), seed=seed, envs_per_individual=num_envs)
-    cfg = distill_cfg(rc["train_cfg"]["actor"], preset.steps_per_env)
+    cfg = distill_cfg(rc["train_cfg"]["actor"], preset.steps_per_env, estimator_memory)
     if learning_rate is not None:  # e.g. a lower rate to fine-tune a student given by init_from
         cfg["algorithm"]["learning_rate"] = learning_rate
     with open(os.devnull, "w") as devnull, contextlib.redirect_stdout(devnull):
@@ -131,7 +143,7 @@ def distill(run_dir: Path, design: str = "best", iterations: int | None = None, 
         prev = torch.load(init_from, weights_only=False)
         if prev["design"] != [t, s]:
             raise ValueError(f"{init_from}: student was distilled for design {prev['design']}, not {[t, s]}")
-        runner.alg.get_policy().load_state_dict(prev["student_state_dict"])
+        load_widened(runner.alg.get_policy(), dict(prev["student_state_dict"]))
         previous_iterations = int(prev.get("iterations", 0))
     n_it = iterations or {"smoke": 3, "cpu": 150, "paper": 1500}[preset.name]
     t0 = time.time()

@@ -24,20 +24,24 @@ def mlp(sizes: list[int], activation: type[nn.Module] = nn.ELU) -> nn.Sequential
 
 
 class DeployableStudent(nn.Module):
-    """o_t -> estimator -> v̂_t; GRU over (o_t, v̂_t) -> y_t; head(y_t) -> action."""
+    """o_t -> estimator -> v̂_t; GRU over (o_t, v̂_t) -> y_t; head(y_t) -> action.
+
+    With `estimator_memory` the estimator also sees the GRU's previous state y_{t-1}:
+    velocity is not observable from one proprioceptive frame, but it is from its history."""
 
     def __init__(self, obs_dim: int, estimator_dims: list[int], rnn_hidden_dim: int, head_dims: list[int],
-                 velocity_scale: float = 2.0):
+                 velocity_scale: float = 2.0, estimator_memory: bool = False):
         super().__init__()
         self.obs_dim = obs_dim
         self.velocity_scale = velocity_scale  # the estimator predicts v × scale (as in privileged obs)
-        self.estimator = mlp([obs_dim, *estimator_dims, VELOCITY_DIM])
+        self.estimator_memory = estimator_memory
+        self.estimator = mlp([obs_dim + (rnn_hidden_dim if estimator_memory else 0), *estimator_dims, VELOCITY_DIM])
         self.rnn = nn.GRU(obs_dim + VELOCITY_DIM, rnn_hidden_dim, num_layers=1)
         self.head = mlp([rnn_hidden_dim, *head_dims, ACTION_DIM])
         self.register_buffer("hidden_state", torch.zeros(1, 1, rnn_hidden_dim))
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        v = self.estimator(obs)
+        v = self.estimator(torch.cat([obs, self.hidden_state[-1]], dim=-1) if self.estimator_memory else obs)
         y, h = self.rnn(torch.cat([obs, v], dim=-1).unsqueeze(0), self.hidden_state)
         self.hidden_state[:] = h
         action = self.head(y.squeeze(0))
