@@ -1,6 +1,6 @@
 """The student for rsl_rl's distillation: o_t (and, with `estimator_memory`, y_{t-1}) ->
-velocity estimator -> v̂_t; GRU over (o_t, v̂_t) -> y_t; MLP head -> action. Same layers as wow_orin_policy's DeployableStudent,
-into which `to_deployable()` copies them for the bundle."""
+velocity estimator -> v̂_t; GRU over (o_t, v̂_t) -> y_t; MLP head -> action. Same layers as
+wow_orin_policy's DeployableStudent, into which `to_deployable()` copies them for the bundle."""
 
 from __future__ import annotations
 

@@ -2,11 +2,10 @@
 it, and the deployable copy that goes into a bundle."""
 
 import torch
-from tensordict import TensorDict
-from wow_orin_policy.observation import OBS_DIM
-
 from serl_codesign.distill import VELOCITY_SCALE, load_widened
 from serl_codesign.student import StudentModel
+from tensordict import TensorDict
+from wow_orin_policy.observation import OBS_DIM
 
 GROUPS = {"student": ["policy"]}
 
