@@ -16,8 +16,12 @@
    syscalls. By default the bus threads use the C exchange (`_a1_exchange.c`: the
    syscalls and CRC check of a bus's cycle in one call without the GIL);
    `--python-path` measures the pure-Python exchange instead.
+3. Like hw_node (parameter cpu_dma_latency_us, default 0), the benchmark holds a PM QoS
+   wake-up latency bound while it measures (wow_orin_hw.realtime): every reply wakes the
+   driver from poll(), and a wake from a halted CPU is most of its kernel time.
+   `--cpu-dma-latency-us -1` measures without it.
 
-Usage: python benchmarks/hw_loop.py [--json] [--cycles N]
+Usage: python benchmarks/hw_loop.py [--json] [--cycles N] [--cpu-dma-latency-us US]
 """
 
 from __future__ import annotations
@@ -48,6 +52,7 @@ from wow_orin_hw.a1_protocol import (
 )
 from wow_orin_hw.config import load_bus_map
 from wow_orin_hw.driver import A1Driver
+from wow_orin_hw.realtime import CpuLatencyHold
 
 from wow_orin_hw import a1_protocol, bus, transport
 
@@ -257,7 +262,10 @@ def main() -> int:
     ap.add_argument("--codec-n", type=int, default=50_000)
     ap.add_argument("--python-path", action="store_true",
                     help="measure the pure-Python exchange instead of the C one")
+    ap.add_argument("--cpu-dma-latency-us", type=int, default=0,
+                    help="PM QoS bound held while measuring, as hw_node does (-1: none)")
     args = ap.parse_args()
+    hold = CpuLatencyHold(args.cpu_dma_latency_us)
     if args.python_path:
         transport._c_exchange_buses = bus._c_encode = None
     load0 = os.getloadavg()
@@ -269,7 +277,9 @@ def main() -> int:
                        "loadavg_1min_start": load0[0], "loadavg_1min": os.getloadavg()[0],
                        "machine": platform.machine(),
                        "buses": 3, "motors": 9, "transport": "pty (os.openpty)",
-                       "exchange": "c" if transport._c_exchange_buses is not None else "python"}}
+                       "exchange": "c" if transport._c_exchange_buses is not None else "python",
+                       "cpu_dma_latency": hold.status}}
+    hold.release()
     if args.json:
         print(json.dumps(out))
     else:

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import math
+import os
 
 import pytest
 import yaml
 from hw_harness import GEAR, SPEC, Rig, domain_env, expected_rotor, matches
 from wow_orin_hw.config import DEFAULT_BUS_MAP
+
+from wow_orin_hw import realtime
 
 KP_SCALE = 2048
 
@@ -62,6 +65,10 @@ def test_joint_states_report_emulated_joints_through_the_transmissions(rig: Rig)
     rig.wait(lambda: rig.controller.get("polling") == rig.busmap["polling"],
              what=f"/diagnostics reporting polling {rig.busmap['polling']}")
     assert rig.controller["exchange"] == "c"
+    # The node holds the PM QoS bound (parameter cpu_dma_latency_us, default 0) where allowed.
+    writable = os.path.exists(realtime.DEVICE) and os.access(realtime.DEVICE, os.W_OK)
+    held = rig.controller["cpu_dma_latency"]
+    assert held == "0 us held" if writable else held.startswith("not held:"), held
 
 
 def test_commands_reach_each_motor_with_rotor_side_values(rig: Rig) -> None:

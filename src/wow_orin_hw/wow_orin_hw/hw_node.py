@@ -35,6 +35,7 @@ from wow_orin_hw.a1_protocol import MODE_FOC, MODE_IDLE
 from wow_orin_hw.calibration import compute_offsets, write_offsets
 from wow_orin_hw.config import ConfigError, load_bus_map, load_offsets
 from wow_orin_hw.driver import A1Driver
+from wow_orin_hw.realtime import CpuLatencyHold
 from wow_orin_hw.safety import Mode, MotorHealth, Safety, SafetyConfig
 from wow_orin_hw.transport import FAST_PATH, TransportError
 
@@ -78,6 +79,8 @@ class HwNode(Node):
         p("emulate", False)  # run an in-process A1 emulator (python-can virtual, demos)
         p("emulator_state_file", "")
         p("emulator_control_file", "")
+        # PM QoS wake-up latency bound while the node runs (wow_orin_hw.realtime); -1: leave as is.
+        p("cpu_dma_latency_us", 0)
         g = self.get_parameter
         self.kp = self._joint_vector("kp")
         self.kd = self._joint_vector("kd")
@@ -105,6 +108,7 @@ class HwNode(Node):
                                      g("emulator_control_file").value or None).start()
             busmap = self.emulator.host_bus_map()
         self.driver = A1Driver(busmap, self.spec)
+        self.cpu_latency = CpuLatencyHold(g("cpu_dma_latency_us").value)
 
         self.names = self.spec.joint_names
         self.index = {name: i for i, name in enumerate(self.names)}
@@ -148,7 +152,8 @@ class HwNode(Node):
                           clock=self.steady, callback_group=io)
         self.get_logger().info(
             f"hw_node: {len(busmap.buses)} buses from {busmap.source}, "
-            f"{g('rate_hz').value:.0f} Hz, mode {self.safety.mode.value}")
+            f"{g('rate_hz').value:.0f} Hz, mode {self.safety.mode.value}, "
+            f"cpu_dma_latency {self.cpu_latency.status}")
 
     def _joint_vector(self, name: str) -> list[float]:
         v = [float(x) for x in self.get_parameter(name).value]
@@ -364,7 +369,8 @@ class HwNode(Node):
                       kv("damping_requests", self.damping_requests),
                       kv("last_rejected", self.last_reject),
                       kv("polling", "single_thread" if self.driver.buses.single_thread else "threads"),
-                      kv("exchange", FAST_PATH)]
+                      kv("exchange", FAST_PATH),
+                      kv("cpu_dma_latency", self.cpu_latency.status)]
         arr.status.append(top)
         for i, name in enumerate(self.names):
             bi, mid = self.driver.slots[i]
@@ -392,6 +398,7 @@ class HwNode(Node):
     def destroy_node(self) -> None:
         try:
             self.driver.close()
+            self.cpu_latency.release()
         finally:
             if self.emulator is not None:
                 self.emulator.stop()
