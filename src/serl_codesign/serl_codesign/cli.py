@@ -73,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     d = sub.add_parser("distill", help="phase 2: distil the teacher into the deployable GRU student")
     d.add_argument("--run", required=True)
     d.add_argument("--design", default="best", help="'best' or THIGH,SHIN")
-    d.add_argument("--iterations", type=int, default=None)
+    d.add_argument("--iterations", type=int, default=None, help="0 with --init-from: evaluate that student only")
     d.add_argument("--out", default=None, help="output folder (default RUN/distill)")
     d.add_argument("--init-from", help="continue training this student.pt (from an earlier distill)")
     d.add_argument("--learning-rate", type=float, default=None, help="override the distillation learning rate")

@@ -25,6 +25,7 @@ from serl_codesign.evolve import peak_rss_mb
 from serl_codesign.training import load_run_config, make_env, preset_of
 
 VELOCITY_SCALE = 2.0  # privileged obs hold v × 2 (env.get_observations)
+EVAL_ROBOTS = 256  # robots of the final student / teacher evaluation, each with its own pushes
 
 
 class EstimatorDistillation(Distillation):
@@ -131,7 +132,8 @@ def distill(run_dir: Path, design: str = "best", iterations: int | None = None, 
     t, s = parse_design(run_dir, design)
     torch.manual_seed(seed)
     torch.set_num_threads(preset.torch_threads)
-    env = make_env(preset, task, np.array([[t, s]]), seed=seed, envs_per_individual=num_envs)
+    # The design is fixed: each robot draws its own pushes (EnvConfig.shared_pushes).
+    env = make_env(preset, task, np.array([[t, s]]), seed=seed, envs_per_individual=num_envs, shared_pushes=False)
     cfg = distill_cfg(rc["train_cfg"]["actor"], preset.steps_per_env, estimator_memory)
     if learning_rate is not None:  # e.g. a lower rate to fine-tune a student given by init_from
         cfg["algorithm"]["learning_rate"] = learning_rate
@@ -145,7 +147,10 @@ def distill(run_dir: Path, design: str = "best", iterations: int | None = None, 
             raise ValueError(f"{init_from}: student was distilled for design {prev['design']}, not {[t, s]}")
         load_widened(runner.alg.get_policy(), dict(prev["student_state_dict"]))
         previous_iterations = int(prev.get("iterations", 0))
-    n_it = iterations or {"smoke": 3, "cpu": 150, "paper": 1500}[preset.name]
+    # iterations=0 with init_from: only evaluate that student (and the teacher).
+    n_it = iterations if iterations is not None else {"smoke": 3, "cpu": 150, "paper": 1500}[preset.name]
+    if n_it < 0 or (n_it == 0 and init_from is None):
+        raise ValueError(f"--iterations must be > 0, or 0 with --init-from (evaluate only); got {n_it}")
     t0 = time.time()
     log = (out_dir / "rsl_rl.log").open("w")
     chunk = 10
@@ -162,7 +167,8 @@ def distill(run_dir: Path, design: str = "best", iterations: int | None = None, 
     student = runner.alg.get_policy()
     teacher = runner.alg.teacher
     student.eval()
-    eval_env = make_env(preset, task, np.array([[t, s]]), seed=seed + 1, envs_per_individual=64)
+    eval_env = make_env(preset, task, np.array([[t, s]]), seed=seed + 1, envs_per_individual=EVAL_ROBOTS,
+                        shared_pushes=False)
     res = {"design": [t, s], "iterations": previous_iterations + n_it, "wall_time_s": round(wall, 1),
            "env_steps": n_it * num_envs * preset.steps_per_env, "peak_rss_mb": round(peak_rss_mb(), 1),
            "student": student_stats(eval_env, student, 0.5, 4242),

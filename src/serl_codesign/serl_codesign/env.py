@@ -33,6 +33,10 @@ class EnvConfig:
     randomization: RandomizationConfig = RandomizationConfig(enabled=True)
     observation: obs_lib.ObservationConfig = obs_lib.ObservationConfig()
     observation_noise: bool = True
+    # One push for all robots per interval: the GA's fair rule (phase 1). With the design
+    # fixed (phase 2, its evaluation) each robot draws its own push, so a rollout sees
+    # hundreds of different pushes instead of one.
+    shared_pushes: bool = True
 
     def __post_init__(self) -> None:
         if self.num_envs % self.envs_per_individual:
@@ -55,7 +59,7 @@ class SerlEnv:
         n = self.num_envs
         # First push half an interval in, so that short chunks of PPO iterations see pushes too.
         push = PushConfig(interval_s=task.push_interval_s, max_velocity_mps=task.push_max_velocity_mps,
-                          shared=True, first_s=task.push_interval_s / 2)
+                          shared=cfg.shared_pushes, first_s=task.push_interval_s / 2)
         self.engine = BatchedEngine(
             self._expand(designs),
             EngineConfig(physics_dt=cfg.physics_dt, control_dt=cfg.control_dt, n_threads=cfg.n_threads,

@@ -62,3 +62,24 @@ def test_unknown_reward_term_is_rejected():
 
     with pytest.raises(ValueError, match="unknown reward terms"):
         TaskConfig(name="x", weights={"no_such_term": 1.0})
+
+
+@pytest.mark.parametrize("shared", [True, False])
+def test_pushes_shared_in_phase_1_own_per_robot_in_phase_2(shared):
+    """The GA's fair rule hits every robot with the same push; with the design fixed
+    (distillation) each robot draws its own, at the same instants."""
+    designs = np.array([[0.31, 0.36]])
+    env = SerlEnv(EnvConfig(num_envs=6, envs_per_individual=6, n_threads=1, shared_pushes=shared),
+                  make_task("locomotion"), designs)
+    env.reset_all()
+    zero = torch.zeros(6, env.num_actions)
+    pushes = []
+    for _ in range(int(round(env.task.push_interval_s / env.dt))):
+        env.step(zero)
+        if env.engine.push_active.any():
+            assert env.engine.push_active.all(), "pushes happen at the same instants"
+            pushes.append(env.engine.last_push.copy())
+    assert len(pushes) == 1
+    p = pushes[0]
+    assert np.abs(p).max() <= env.task.push_max_velocity_mps + 1e-12 and np.abs(p).max() > 0
+    assert (p == p[0]).all() if shared else len(np.unique(p[:, 0])) == 6
