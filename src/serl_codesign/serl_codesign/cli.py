@@ -23,7 +23,7 @@ def _evolve(a: argparse.Namespace) -> int:
 def _sweep(a: argparse.Namespace) -> int:
     from serl_codesign.sweep import sweep
 
-    print(json.dumps(sweep(Path(a.run), retrain=a.retrain, replicas=a.replicas)["grid_optimum"]))
+    print(json.dumps(sweep(Path(a.run), retrain=a.retrain, replicas=a.replicas, pushes=a.pushes)["grid_optimum"]))
     return 0
 
 
@@ -66,6 +66,8 @@ def main(argv: list[str] | None = None) -> int:
     s.add_argument("--retrain", action="store_true", help="fresh policy per design, coarse grid")
     s.add_argument("--replicas", type=int, default=16,
                    help="robots (episodes) per design cell; more = less noise on a flat surface")
+    s.add_argument("--pushes", choices=("per_replica", "shared"), default="per_replica",
+                   help="per_replica: replica k of every design gets push k; shared: one push for the grid")
     s.set_defaults(func=_sweep)
     v = sub.add_parser("evaluate", help="tracking error, falls and COT of the teacher at the best design")
     v.add_argument("--run", required=True)

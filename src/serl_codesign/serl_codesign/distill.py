@@ -132,8 +132,8 @@ def distill(run_dir: Path, design: str = "best", iterations: int | None = None, 
     t, s = parse_design(run_dir, design)
     torch.manual_seed(seed)
     torch.set_num_threads(preset.torch_threads)
-    # The design is fixed: each robot draws its own pushes (EnvConfig.shared_pushes).
-    env = make_env(preset, task, np.array([[t, s]]), seed=seed, envs_per_individual=num_envs, shared_pushes=False)
+    # The design is fixed: each robot draws its own pushes (EnvConfig.pushes).
+    env = make_env(preset, task, np.array([[t, s]]), seed=seed, envs_per_individual=num_envs, pushes="per_robot")
     cfg = distill_cfg(rc["train_cfg"]["actor"], preset.steps_per_env, estimator_memory)
     if learning_rate is not None:  # e.g. a lower rate to fine-tune a student given by init_from
         cfg["algorithm"]["learning_rate"] = learning_rate
@@ -168,7 +168,7 @@ def distill(run_dir: Path, design: str = "best", iterations: int | None = None, 
     teacher = runner.alg.teacher
     student.eval()
     eval_env = make_env(preset, task, np.array([[t, s]]), seed=seed + 1, envs_per_individual=EVAL_ROBOTS,
-                        shared_pushes=False)
+                        pushes="per_robot")
     res = {"design": [t, s], "iterations": previous_iterations + n_it, "wall_time_s": round(wall, 1),
            "env_steps": n_it * num_envs * preset.steps_per_env, "peak_rss_mb": round(peak_rss_mb(), 1),
            "student": student_stats(eval_env, student, 0.5, 4242),

@@ -23,6 +23,9 @@ from wow_orin_policy import observation as obs_lib
 PRIVILEGED_VEL_DIM = 3  # the first privileged values are v_t; the rest is e_t and L
 
 
+PUSH_MODES = ("shared", "per_replica", "per_robot")
+
+
 @dataclass(frozen=True)
 class EnvConfig:
     num_envs: int
@@ -33,14 +36,17 @@ class EnvConfig:
     randomization: RandomizationConfig = RandomizationConfig(enabled=True)
     observation: obs_lib.ObservationConfig = obs_lib.ObservationConfig()
     observation_noise: bool = True
-    # One push for all robots per interval: the GA's fair rule (phase 1). With the design
-    # fixed (phase 2, its evaluation) each robot draws its own push, so a rollout sees
-    # hundreds of different pushes instead of one.
-    shared_pushes: bool = True
+    # shared: one push for all robots per interval, the GA's fair rule (phase 1).
+    # per_replica: replica k of every design gets push k (still fair between designs; the
+    # sweep: a cell's replicas see different pushes). per_robot: each robot its own (phase 2,
+    # the design fixed: a rollout sees hundreds of different pushes instead of one).
+    pushes: str = "shared"
 
     def __post_init__(self) -> None:
         if self.num_envs % self.envs_per_individual:
             raise ValueError("num_envs must be a multiple of envs_per_individual")
+        if self.pushes not in PUSH_MODES:
+            raise ValueError(f"pushes must be one of {PUSH_MODES}, got {self.pushes!r}")
 
 
 def design_features(designs: np.ndarray) -> np.ndarray:
@@ -59,7 +65,8 @@ class SerlEnv:
         n = self.num_envs
         # First push half an interval in, so that short chunks of PPO iterations see pushes too.
         push = PushConfig(interval_s=task.push_interval_s, max_velocity_mps=task.push_max_velocity_mps,
-                          shared=cfg.shared_pushes, first_s=task.push_interval_s / 2)
+                          shared=cfg.pushes != "per_robot", first_s=task.push_interval_s / 2,
+                          streams=cfg.envs_per_individual if cfg.pushes == "per_replica" else 1)
         self.engine = BatchedEngine(
             self._expand(designs),
             EngineConfig(physics_dt=cfg.physics_dt, control_dt=cfg.control_dt, n_threads=cfg.n_threads,

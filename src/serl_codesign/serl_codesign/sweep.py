@@ -29,7 +29,10 @@ def quadratic_optimum(values: np.ndarray, grid: np.ndarray) -> tuple[int, int, n
 
 
 def sweep(run_dir: Path, retrain: bool = False, replicas: int = 16, episode_s: float = 10.0,
-          seed: int = 777) -> dict:
+          seed: int = 777, pushes: str = "per_replica") -> dict:
+    """`pushes` (EnvConfig.pushes): per_replica by default, so that a cell's replicas meet
+    different pushes (as the GA's fitness sums over some forty push events) while every
+    design meets the same ones; `shared` gives the whole grid one push per interval."""
     run_dir = Path(run_dir)
     preset, task, _ = preset_of(run_dir)
     step = 0.05 if retrain else 0.01
@@ -39,14 +42,14 @@ def sweep(run_dir: Path, retrain: bool = False, replicas: int = 16, episode_s: f
     if retrain:
         rewards = np.zeros(len(designs))
         for k, d in enumerate(designs):
-            env = make_env(preset, task, d[None], seed=seed, envs_per_individual=64)
+            env = make_env(preset, task, d[None], seed=seed, envs_per_individual=64, pushes=pushes)
             runner = make_runner(env, load_teacher_cfg(run_dir), log_dir=None)
             torch.manual_seed(seed)
             with open("/dev/null", "w") as devnull:
                 runner.learn_quietly(preset.warmup_iterations, devnull)
             rewards[k] = rollout(env, runner.get_inference_policy(), steps).reward.mean()
     else:
-        env = make_env(preset, task, designs, seed=seed, envs_per_individual=replicas)
+        env = make_env(preset, task, designs, seed=seed, envs_per_individual=replicas, pushes=pushes)
         runner = load_teacher(run_dir, env)
         torch.manual_seed(seed)
         st = rollout(env, runner.get_inference_policy(), steps)
@@ -60,7 +63,7 @@ def sweep(run_dir: Path, retrain: bool = False, replicas: int = 16, episode_s: f
         b = json.loads(best_path.read_text())
         ga = (b["thigh_m"], b["shin_m"])
     out = {
-        "task": task, "retrain": retrain, "episode_s": episode_s, "replicas": replicas,
+        "task": task, "retrain": retrain, "episode_s": episode_s, "replicas": replicas, "pushes": pushes,
         "thigh_m": values.tolist(), "shin_m": values.tolist(), "reward": grid.round(5).tolist(),
         "grid_optimum": {"thigh_m": float(values[i]), "shin_m": float(values[j]),
                          "reward_fit": float(fit[i, j]),

@@ -42,13 +42,13 @@ def train_cfg_for(preset: Preset) -> dict:
 
 def make_env(preset: Preset, task_name: str, designs: np.ndarray, seed: int, num_envs: int | None = None,
              envs_per_individual: int | None = None, randomize: bool = True,
-             shared_pushes: bool = True) -> SerlEnv:
+             pushes: str = "shared") -> SerlEnv:
     from wow_orin_sim.config import RandomizationConfig
 
     r = envs_per_individual or preset.envs_per_individual
     n = num_envs or (len(designs) * r)
     cfg = EnvConfig(num_envs=n, envs_per_individual=r, randomization=RandomizationConfig(enabled=randomize),
-                    shared_pushes=shared_pushes)
+                    pushes=pushes)
     return SerlEnv(cfg, make_task(task_name), designs, seed=seed)
 
 

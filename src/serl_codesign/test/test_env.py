@@ -64,22 +64,31 @@ def test_unknown_reward_term_is_rejected():
         TaskConfig(name="x", weights={"no_such_term": 1.0})
 
 
-@pytest.mark.parametrize("shared", [True, False])
-def test_pushes_shared_in_phase_1_own_per_robot_in_phase_2(shared):
-    """The GA's fair rule hits every robot with the same push; with the design fixed
-    (distillation) each robot draws its own, at the same instants."""
-    designs = np.array([[0.31, 0.36]])
-    env = SerlEnv(EnvConfig(num_envs=6, envs_per_individual=6, n_threads=1, shared_pushes=shared),
+@pytest.mark.parametrize("pushes", ["shared", "per_replica", "per_robot"])
+def test_push_streams(pushes):
+    """The GA's fair rule hits every robot with the same push; per_replica gives replica k
+    of every design the same push (fair between designs); per_robot (distillation, the
+    design fixed) a push for each robot. All at the same instants."""
+    designs = np.array([[0.31, 0.36], [0.25, 0.30]])
+    env = SerlEnv(EnvConfig(num_envs=8, envs_per_individual=4, n_threads=1, pushes=pushes),
                   make_task("locomotion"), designs)
     env.reset_all()
-    zero = torch.zeros(6, env.num_actions)
-    pushes = []
+    zero = torch.zeros(8, env.num_actions)
+    pushes_seen = []
     for _ in range(int(round(env.task.push_interval_s / env.dt))):
         env.step(zero)
         if env.engine.push_active.any():
             assert env.engine.push_active.all(), "pushes happen at the same instants"
-            pushes.append(env.engine.last_push.copy())
-    assert len(pushes) == 1
-    p = pushes[0]
-    assert np.abs(p).max() <= env.task.push_max_velocity_mps + 1e-12 and np.abs(p).max() > 0
-    assert (p == p[0]).all() if shared else len(np.unique(p[:, 0])) == 6
+            pushes_seen.append(env.engine.last_push.copy())
+    assert len(pushes_seen) == 1
+    p = pushes_seen[0]
+    assert 0 < np.abs(p).max() <= env.task.push_max_velocity_mps + 1e-12
+    distinct = {"shared": 1, "per_replica": 4, "per_robot": 8}[pushes]
+    assert len(np.unique(p[:, 0])) == distinct
+    if pushes != "per_robot":
+        np.testing.assert_array_equal(p[:4], p[4:])  # replica k of both designs: same push
+
+
+def test_unknown_push_mode_is_rejected():
+    with pytest.raises(ValueError, match="pushes must be one of"):
+        EnvConfig(num_envs=2, pushes="sometimes")

@@ -34,16 +34,21 @@ class PushConfig:
     """Pushes as velocity kicks on the pelvis every `interval_s` (0 disables).
 
     `shared=True` draws one push per interval for all robots (the SERL fair rule: every
-    individual is hit at the same time with the same magnitude)."""
+    individual is hit at the same time with the same magnitude); with `streams` = k > 1,
+    k pushes per interval, robot i taking number i % k (replica k of every design gets the
+    same push, different replicas different ones). `shared=False`: each robot its own."""
 
     interval_s: float = 0.0
     max_velocity_mps: float = 0.5  # xy kick, uniform in [-max, max] per axis
     shared: bool = True
     first_s: float | None = None  # time of the first push; None = interval_s
+    streams: int = 1
 
     def __post_init__(self) -> None:
         if self.interval_s < 0 or self.max_velocity_mps < 0:
             raise ValueError("push interval_s and max_velocity_mps must be >= 0")
+        if self.streams < 1:
+            raise ValueError("push streams must be >= 1")
         if self.first_s is not None and self.first_s < 0:
             raise ValueError("push first_s must be >= 0")
 
