@@ -84,6 +84,21 @@ def test_distill_and_bundle(uninterrupted: Path, tmp_path: Path):
     assert p.returncode == 0, stderr
     res = json.loads(stdout.strip().splitlines()[-1])
     assert res["student"]["velocity_rmse_mps"] is not None and res["student"]["velocity_rmse_mps"] > 0
+    # Continue it with estimator memory (the bundle's layout), then evaluate only (0 iterations).
+    first = tmp_path / "student_2.pt"
+    first.write_bytes((uninterrupted / "distill" / "student.pt").read_bytes())
+    p = _serl("distill", "--run", str(uninterrupted), "--iterations", "1", "--estimator-memory",
+              "--init-from", str(first))
+    _, stderr = p.communicate(timeout=600)
+    assert p.returncode == 0, stderr
+    p = _serl("distill", "--run", str(uninterrupted), "--iterations", "0", "--init-from",
+              str(uninterrupted / "distill" / "student.pt"), "--estimator-memory", "--out", str(tmp_path / "eval"))
+    stdout, stderr = p.communicate(timeout=600)
+    assert p.returncode == 0, stderr
+    assert json.loads(stdout.strip().splitlines()[-1])["env_steps"] == 0
+    p = _serl("distill", "--run", str(uninterrupted), "--iterations", "0")
+    _, stderr = p.communicate(timeout=600)
+    assert p.returncode == 2 and "--iterations must be > 0, or 0 with --init-from" in stderr
     out = tmp_path / "bundle"
     p = _serl("bundle", "--run", str(uninterrupted), "--out", str(out))
     stdout, stderr = p.communicate(timeout=600)
