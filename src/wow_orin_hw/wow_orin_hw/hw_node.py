@@ -14,6 +14,7 @@ watchdog also uses the steady clock: a stalled /clock must not disable it.
 from __future__ import annotations
 
 import math
+import signal
 import sys
 import threading
 import time
@@ -406,6 +407,10 @@ class HwNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
+    # SIGINT ends the node through rclpy's own handler (ExternalShutdownException below), which
+    # chains to this no-op: Python's default handler would raise KeyboardInterrupt wherever the
+    # main thread is, even half-way through building an rclpy Task (a traceback at exit).
+    signal.signal(signal.SIGINT, lambda *_: None)
     rclpy.init(args=argv)
     try:
         node = HwNode()

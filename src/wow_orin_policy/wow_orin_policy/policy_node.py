@@ -23,6 +23,7 @@ control tick, so each step sees exactly the state the command answers.
 from __future__ import annotations
 
 import math
+import signal
 import sys
 import time
 from enum import Enum
@@ -391,6 +392,10 @@ class PolicyNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     torch.set_num_threads(1)  # batch-1 inference: threads only add latency and memory
+    # SIGINT ends the node through rclpy's own handler (ExternalShutdownException below), which
+    # chains to this no-op: Python's default handler would raise KeyboardInterrupt wherever the
+    # main thread is, even half-way through building an rclpy Task (a traceback at exit).
+    signal.signal(signal.SIGINT, lambda *_: None)
     rclpy.init(args=args)
     node: PolicyNode | None = None
     code = 0
