@@ -125,9 +125,13 @@ def distill(run_dir: Path, design: str = "best", iterations: int | None = None, 
     """Distil the run's teacher; `init_from` (a previous distill's student.pt) continues
     training that student instead of starting from random weights."""
     run_dir = Path(run_dir)
+    preset, task, _ = preset_of(run_dir)
+    # iterations=0 with init_from: only evaluate that student (and the teacher).
+    n_it = iterations if iterations is not None else {"smoke": 3, "cpu": 150, "paper": 1500}[preset.name]
+    if n_it < 0 or (n_it == 0 and init_from is None):
+        raise ValueError(f"--iterations must be > 0, or 0 with --init-from (evaluate only); got {n_it}")
     out_dir = Path(out_dir or run_dir / "distill")
     out_dir.mkdir(parents=True, exist_ok=True)
-    preset, task, _ = preset_of(run_dir)
     rc = load_run_config(run_dir)
     t, s = parse_design(run_dir, design)
     torch.manual_seed(seed)
@@ -147,10 +151,6 @@ def distill(run_dir: Path, design: str = "best", iterations: int | None = None, 
             raise ValueError(f"{init_from}: student was distilled for design {prev['design']}, not {[t, s]}")
         load_widened(runner.alg.get_policy(), dict(prev["student_state_dict"]))
         previous_iterations = int(prev.get("iterations", 0))
-    # iterations=0 with init_from: only evaluate that student (and the teacher).
-    n_it = iterations if iterations is not None else {"smoke": 3, "cpu": 150, "paper": 1500}[preset.name]
-    if n_it < 0 or (n_it == 0 and init_from is None):
-        raise ValueError(f"--iterations must be > 0, or 0 with --init-from (evaluate only); got {n_it}")
     t0 = time.time()
     log = (out_dir / "rsl_rl.log").open("w")
     chunk = 10

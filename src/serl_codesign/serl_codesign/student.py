@@ -10,7 +10,7 @@ import torch
 from rsl_rl.models import RNNModel
 from rsl_rl.modules import RNN
 from tensordict import TensorDict
-from wow_orin_policy.networks import VELOCITY_DIM, DeployableStudent, mlp
+from wow_orin_policy.networks import VELOCITY_DIM, DeployableStudent, estimator_input_dim, mlp
 
 
 class StudentModel(RNNModel):
@@ -24,8 +24,8 @@ class StudentModel(RNNModel):
                          rnn_num_layers=rnn_num_layers, **kwargs)
         self.estimator_dims = list(estimator_dims)
         self.estimator_memory = estimator_memory
-        self.estimator = mlp([self.obs_dim + (rnn_hidden_dim if estimator_memory else 0), *self.estimator_dims,
-                              VELOCITY_DIM])
+        self.estimator = mlp([estimator_input_dim(self.obs_dim, rnn_hidden_dim, estimator_memory),
+                              *self.estimator_dims, VELOCITY_DIM])
         self.rnn = RNN(self.obs_dim + VELOCITY_DIM, rnn_hidden_dim, rnn_num_layers, rnn_type)
         self.velocity_estimate: torch.Tensor | None = None
 

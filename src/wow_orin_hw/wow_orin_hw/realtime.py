@@ -23,7 +23,6 @@ class CpuLatencyHold:
     same, only with more CPU per cycle."""
 
     def __init__(self, latency_us: int, device: str = DEVICE) -> None:
-        self.latency_us = latency_us
         self._fd: int | None = None
         if latency_us < 0:
             self.status = "not requested"

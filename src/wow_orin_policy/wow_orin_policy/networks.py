@@ -23,6 +23,11 @@ def mlp(sizes: list[int], activation: type[nn.Module] = nn.ELU) -> nn.Sequential
     return nn.Sequential(*layers)
 
 
+def estimator_input_dim(obs_dim: int, rnn_hidden_dim: int, estimator_memory: bool) -> int:
+    """Width of the estimator's input: o_t, and y_{t-1} with `estimator_memory`."""
+    return obs_dim + (rnn_hidden_dim if estimator_memory else 0)
+
+
 class DeployableStudent(nn.Module):
     """o_t -> estimator -> v̂_t; GRU over (o_t, v̂_t) -> y_t; head(y_t) -> action.
 
@@ -35,7 +40,8 @@ class DeployableStudent(nn.Module):
         self.obs_dim = obs_dim
         self.velocity_scale = velocity_scale  # the estimator predicts v × scale (as in privileged obs)
         self.estimator_memory = estimator_memory
-        self.estimator = mlp([obs_dim + (rnn_hidden_dim if estimator_memory else 0), *estimator_dims, VELOCITY_DIM])
+        self.estimator = mlp([estimator_input_dim(obs_dim, rnn_hidden_dim, estimator_memory), *estimator_dims,
+                              VELOCITY_DIM])
         self.rnn = nn.GRU(obs_dim + VELOCITY_DIM, rnn_hidden_dim, num_layers=1)
         self.head = mlp([rnn_hidden_dim, *head_dims, ACTION_DIM])
         self.register_buffer("hidden_state", torch.zeros(1, 1, rnn_hidden_dim))

@@ -320,9 +320,7 @@ class BatchedEngine:
         first = every if p.first_s is None else round(p.first_s / self.control_dt)
         if self.step_count < first or (self.step_count - first) % every != 0:
             return
-        if p.shared and p.streams == 1:
-            v = np.broadcast_to(self._push_rng.uniform(-1, 1, 2) * p.max_velocity_mps, (self.n, 2))
-        elif p.shared:
+        if p.shared:  # one draw per stream (the same random numbers as one push for all when 1)
             v = (self._push_rng.uniform(-1, 1, (p.streams, 2)) * p.max_velocity_mps)[np.arange(self.n) % p.streams]
         else:
             v = self._push_rng.uniform(-1, 1, (self.n, 2)) * p.max_velocity_mps
