@@ -40,7 +40,8 @@ def _distill(a: argparse.Namespace) -> int:
     init = Path(a.init_from) if a.init_from else None
     out = Path(a.out) if a.out else None
     print(json.dumps(distill(Path(a.run), a.design, a.iterations, out_dir=out, init_from=init,
-                             learning_rate=a.learning_rate, estimator_memory=a.estimator_memory)))
+                             learning_rate=a.learning_rate, estimator_memory=a.estimator_memory,
+                             push_interval_s=a.push_interval)))
     return 0
 
 
@@ -81,6 +82,8 @@ def main(argv: list[str] | None = None) -> int:
     d.add_argument("--learning-rate", type=float, default=None, help="override the distillation learning rate")
     d.add_argument("--estimator-memory", action="store_true",
                    help="the velocity estimator also sees the GRU's previous state (history)")
+    d.add_argument("--push-interval", type=float, default=None,
+                   help="seconds between pushes while training (default: the task's); evaluation keeps the task's")
     d.set_defaults(func=_distill)
     b = sub.add_parser("bundle", help="write the design bundle (SPEC §6) for the runtime nodes")
     b.add_argument("--run", required=True)

@@ -121,9 +121,12 @@ def student_stats(env: SerlEnv, policy, speed: float, seed: int) -> dict:
 
 def distill(run_dir: Path, design: str = "best", iterations: int | None = None, num_envs: int = 512,
             seed: int = 0, out_dir: Path | None = None, init_from: Path | None = None,
-            learning_rate: float | None = None, estimator_memory: bool = False) -> dict:
+            learning_rate: float | None = None, estimator_memory: bool = False,
+            push_interval_s: float | None = None) -> dict:
     """Distil the run's teacher; `init_from` (a previous distill's student.pt) continues
-    training that student instead of starting from random weights."""
+    training that student instead of starting from random weights. `push_interval_s`
+    pushes the training robots more often than the task does (more push-recovery labels);
+    the evaluation keeps the task's interval."""
     run_dir = Path(run_dir)
     preset, task, _ = preset_of(run_dir)
     # iterations=0 with init_from: only evaluate that student (and the teacher).
@@ -137,7 +140,8 @@ def distill(run_dir: Path, design: str = "best", iterations: int | None = None, 
     torch.manual_seed(seed)
     torch.set_num_threads(preset.torch_threads)
     # The design is fixed: each robot draws its own pushes (EnvConfig.pushes).
-    env = make_env(preset, task, np.array([[t, s]]), seed=seed, envs_per_individual=num_envs, pushes="per_robot")
+    env = make_env(preset, task, np.array([[t, s]]), seed=seed, envs_per_individual=num_envs, pushes="per_robot",
+                   push_interval_s=push_interval_s)
     cfg = distill_cfg(rc["train_cfg"]["actor"], preset.steps_per_env, estimator_memory)
     if learning_rate is not None:  # e.g. a lower rate to fine-tune a student given by init_from
         cfg["algorithm"]["learning_rate"] = learning_rate

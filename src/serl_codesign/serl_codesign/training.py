@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import dataclasses
 import json
 import os
 from pathlib import Path
@@ -42,14 +43,20 @@ def train_cfg_for(preset: Preset) -> dict:
 
 def make_env(preset: Preset, task_name: str, designs: np.ndarray, seed: int, num_envs: int | None = None,
              envs_per_individual: int | None = None, randomize: bool = True,
-             pushes: str = "shared") -> SerlEnv:
+             pushes: str = "shared", push_interval_s: float | None = None) -> SerlEnv:
+    """`push_interval_s` overrides the task's push interval (phase 2 trains on more pushes)."""
     from wow_orin_sim.config import RandomizationConfig
 
     r = envs_per_individual or preset.envs_per_individual
     n = num_envs or (len(designs) * r)
     cfg = EnvConfig(num_envs=n, envs_per_individual=r, randomization=RandomizationConfig(enabled=randomize),
                     pushes=pushes)
-    return SerlEnv(cfg, make_task(task_name), designs, seed=seed)
+    task = make_task(task_name)
+    if push_interval_s is not None:
+        if not push_interval_s > 0:
+            raise ValueError(f"push interval must be > 0 s, got {push_interval_s}")
+        task = dataclasses.replace(task, push_interval_s=push_interval_s)
+    return SerlEnv(cfg, task, designs, seed=seed)
 
 
 def make_runner(env: SerlEnv, train_cfg: dict, log_dir: str | None) -> SerlRunner:

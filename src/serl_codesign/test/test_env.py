@@ -92,3 +92,26 @@ def test_push_streams(pushes):
 def test_unknown_push_mode_is_rejected():
     with pytest.raises(ValueError, match="pushes must be one of"):
         EnvConfig(num_envs=2, pushes="sometimes")
+
+
+def test_push_interval_override_pushes_more_often():
+    """Phase 2 may train on more frequent pushes than the task's (make_env push_interval_s):
+    the first push comes half an interval in, then one every interval."""
+    from serl_codesign.presets import get_preset
+    from serl_codesign.training import make_env
+
+    env = make_env(get_preset("smoke"), "locomotion", np.array([[0.31, 0.36]]), seed=0,
+                   envs_per_individual=2, pushes="per_robot", push_interval_s=1.0)
+    assert env.task.push_interval_s == 1.0
+    env.reset_all()
+    zero = torch.zeros(env.num_envs, env.num_actions)
+    steps = []
+    for k in range(int(round(3.0 / env.dt))):
+        env.step(zero)
+        if env.engine.push_active.any():
+            steps.append(k + 1)
+    assert [round(s * env.dt, 2) for s in steps] == [0.5, 1.5, 2.5]
+    for bad in (0.0, -1.0):
+        with pytest.raises(ValueError, match="push interval must be > 0"):
+            make_env(get_preset("smoke"), "locomotion", np.array([[0.31, 0.36]]), seed=0,
+                     envs_per_individual=2, push_interval_s=bad)
