@@ -41,7 +41,7 @@ def _distill(a: argparse.Namespace) -> int:
     out = Path(a.out) if a.out else None
     print(json.dumps(distill(Path(a.run), a.design, a.iterations, out_dir=out, init_from=init,
                              learning_rate=a.learning_rate, estimator_memory=a.estimator_memory,
-                             push_interval_s=a.push_interval)))
+                             push_interval_s=a.push_interval, estimator_history=a.estimator_history)))
     return 0
 
 
@@ -82,6 +82,8 @@ def main(argv: list[str] | None = None) -> int:
     d.add_argument("--learning-rate", type=float, default=None, help="override the distillation learning rate")
     d.add_argument("--estimator-memory", action="store_true",
                    help="the velocity estimator also sees the GRU's previous state (history)")
+    d.add_argument("--estimator-history", type=int, default=1,
+                   help="frames the velocity estimator sees: o_t and the K-1 before it (default 1)")
     d.add_argument("--push-interval", type=float, default=None,
                    help="seconds between pushes while training (default: the task's); evaluation keeps the task's")
     d.set_defaults(func=_distill)

@@ -68,7 +68,8 @@ class EstimatorDistillation(Distillation):
         return {"behavior": behavior_sum / cnt, "estimator": estimator_sum / cnt}
 
 
-def distill_cfg(teacher_actor_cfg: dict, steps_per_env: int = 24, estimator_memory: bool = False) -> dict:
+def distill_cfg(teacher_actor_cfg: dict, steps_per_env: int = 24, estimator_memory: bool = False,
+                estimator_history: int = 1) -> dict:
     return {
         "num_steps_per_env": steps_per_env,
         "save_interval": 10**9,
@@ -80,6 +81,7 @@ def distill_cfg(teacher_actor_cfg: dict, steps_per_env: int = 24, estimator_memo
         "student": {"class_name": "serl_codesign.student:StudentModel", "hidden_dims": [128, 64],
                     "activation": "elu", "obs_normalization": False, "rnn_type": "gru", "rnn_hidden_dim": 64,
                     "rnn_num_layers": 1, "estimator_dims": [64, 32], "estimator_memory": estimator_memory,
+                    "estimator_history": estimator_history,
                     "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": 0.1,
                                          "std_type": "scalar", "learn_std": False}},
         "teacher": copy.deepcopy(teacher_actor_cfg),
@@ -122,7 +124,7 @@ def student_stats(env: SerlEnv, policy, speed: float, seed: int) -> dict:
 def distill(run_dir: Path, design: str = "best", iterations: int | None = None, num_envs: int = 512,
             seed: int = 0, out_dir: Path | None = None, init_from: Path | None = None,
             learning_rate: float | None = None, estimator_memory: bool = False,
-            push_interval_s: float | None = None) -> dict:
+            push_interval_s: float | None = None, estimator_history: int = 1) -> dict:
     """Distil the run's teacher; `init_from` (a previous distill's student.pt) continues
     training that student instead of starting from random weights. `push_interval_s`
     pushes the training robots more often than the task does (more push-recovery labels);
@@ -133,6 +135,8 @@ def distill(run_dir: Path, design: str = "best", iterations: int | None = None, 
     n_it = iterations if iterations is not None else {"smoke": 3, "cpu": 150, "paper": 1500}[preset.name]
     if n_it < 0 or (n_it == 0 and init_from is None):
         raise ValueError(f"--iterations must be > 0, or 0 with --init-from (evaluate only); got {n_it}")
+    if estimator_history < 1:
+        raise ValueError(f"--estimator-history must be >= 1 frame, got {estimator_history}")
     out_dir = Path(out_dir or run_dir / "distill")
     out_dir.mkdir(parents=True, exist_ok=True)
     rc = load_run_config(run_dir)
@@ -142,7 +146,7 @@ def distill(run_dir: Path, design: str = "best", iterations: int | None = None, 
     # The design is fixed: each robot draws its own pushes (EnvConfig.pushes).
     env = make_env(preset, task, np.array([[t, s]]), seed=seed, envs_per_individual=num_envs, pushes="per_robot",
                    push_interval_s=push_interval_s)
-    cfg = distill_cfg(rc["train_cfg"]["actor"], preset.steps_per_env, estimator_memory)
+    cfg = distill_cfg(rc["train_cfg"]["actor"], preset.steps_per_env, estimator_memory, estimator_history)
     if learning_rate is not None:  # e.g. a lower rate to fine-tune a student given by init_from
         cfg["algorithm"]["learning_rate"] = learning_rate
     with open(os.devnull, "w") as devnull, contextlib.redirect_stdout(devnull):
