@@ -81,9 +81,11 @@ def main(argv: list[str] | None = None) -> int:
     d.add_argument("--init-from", help="continue training this student.pt (from an earlier distill)")
     d.add_argument("--learning-rate", type=float, default=None, help="override the distillation learning rate")
     d.add_argument("--estimator-memory", action="store_true",
-                   help="the velocity estimator also sees the GRU's previous state (history)")
+                   help="the velocity estimator also sees the GRU's previous state (implied by an "
+                        "--init-from student that has it)")
     d.add_argument("--estimator-history", type=int, default=1,
-                   help="frames the velocity estimator sees: o_t and the K-1 before it (default 1)")
+                   help="frames the velocity estimator sees: o_t and the K-1 before it (default 1; "
+                        "with --init-from, at least the given student's)")
     d.add_argument("--push-interval", type=float, default=None,
                    help="seconds between pushes while training (default: the task's); evaluation keeps the task's")
     d.set_defaults(func=_distill)

@@ -111,6 +111,28 @@ def parse_design(run_dir: Path, design: str) -> tuple[float, float]:
     return t, s
 
 
+class TeacherOnEstimate:
+    """The teacher acting on the student's velocity estimate v̂_t instead of the true v_t (the
+    rest of its privileged input unchanged): a diagnostic that splits the student's gap into
+    what the estimator costs and what the imitation costs."""
+
+    def __init__(self, teacher, student) -> None:
+        self.teacher, self.student = teacher, student
+
+    @property
+    def velocity_estimate(self) -> torch.Tensor:
+        return self.student.velocity_estimate
+
+    def __call__(self, obs):
+        self.student(obs)  # steps the student's memory and sets v̂_t
+        o = obs.clone()
+        o["privileged"][:, :PRIVILEGED_VEL_DIM] = self.student.velocity_estimate
+        return self.teacher(o)
+
+    def reset(self, dones=None) -> None:
+        self.student.reset(dones)
+
+
 def student_stats(env: SerlEnv, policy, speed: float, seed: int) -> dict:
     """Tracking error and falls at one commanded speed; estimator RMSE when available."""
     env.seed(seed)
@@ -146,6 +168,11 @@ def distill(run_dir: Path, design: str = "best", iterations: int | None = None, 
     # The design is fixed: each robot draws its own pushes (EnvConfig.pushes).
     env = make_env(preset, task, np.array([[t, s]]), seed=seed, envs_per_individual=num_envs, pushes="per_robot",
                    push_interval_s=push_interval_s)
+    prev = torch.load(init_from, weights_only=False) if init_from is not None else None
+    if prev is not None:  # a warm start may widen the student's layout, never narrow it
+        was = prev["cfg"]["student"]
+        estimator_memory = estimator_memory or bool(was.get("estimator_memory", False))
+        estimator_history = max(estimator_history, int(was.get("estimator_history", 1)))
     cfg = distill_cfg(rc["train_cfg"]["actor"], preset.steps_per_env, estimator_memory, estimator_history)
     if learning_rate is not None:  # e.g. a lower rate to fine-tune a student given by init_from
         cfg["algorithm"]["learning_rate"] = learning_rate
@@ -153,8 +180,7 @@ def distill(run_dir: Path, design: str = "best", iterations: int | None = None, 
         runner = DistillationRunner(env, copy.deepcopy(cfg), log_dir=str(out_dir / "tensorboard"), device="cpu")
         runner.load(str(run_dir / "teacher.pt"))
     previous_iterations = 0
-    if init_from is not None:
-        prev = torch.load(init_from, weights_only=False)
+    if prev is not None:
         if prev["design"] != [t, s]:
             raise ValueError(f"{init_from}: student was distilled for design {prev['design']}, not {[t, s]}")
         load_widened(runner.alg.get_policy(), dict(prev["student_state_dict"]))
@@ -180,7 +206,8 @@ def distill(run_dir: Path, design: str = "best", iterations: int | None = None, 
     res = {"design": [t, s], "iterations": previous_iterations + n_it, "wall_time_s": round(wall, 1),
            "env_steps": n_it * num_envs * preset.steps_per_env, "peak_rss_mb": round(peak_rss_mb(), 1),
            "student": student_stats(eval_env, student, 0.5, 4242),
-           "teacher": student_stats(eval_env, teacher, 0.5, 4242)}
+           "teacher": student_stats(eval_env, teacher, 0.5, 4242),
+           "teacher_on_student_velocity": student_stats(eval_env, TeacherOnEstimate(teacher, student), 0.5, 4242)}
     torch.save({"student_state_dict": student.state_dict(), "cfg": cfg, "design": [t, s],
                 "iterations": previous_iterations + n_it}, out_dir / "student.pt")
     (out_dir / "distill_metrics.json").write_text(json.dumps(res, indent=2))

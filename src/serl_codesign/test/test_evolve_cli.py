@@ -84,21 +84,29 @@ def test_distill_and_bundle(uninterrupted: Path, tmp_path: Path):
     assert p.returncode == 0, stderr
     res = json.loads(stdout.strip().splitlines()[-1])
     assert res["student"]["velocity_rmse_mps"] is not None and res["student"]["velocity_rmse_mps"] > 0
-    # Continue it with estimator memory (the bundle's layout), then evaluate only (0 iterations).
+    # Continue it with estimator memory and a 3-frame history (the bundle's layout) on more
+    # frequent pushes, then evaluate only (0 iterations): the layout comes from the student.
     first = tmp_path / "student_2.pt"
     first.write_bytes((uninterrupted / "distill" / "student.pt").read_bytes())
     p = _serl("distill", "--run", str(uninterrupted), "--iterations", "1", "--estimator-memory",
-              "--init-from", str(first))
+              "--estimator-history", "3", "--push-interval", "1.0", "--init-from", str(first))
     _, stderr = p.communicate(timeout=600)
     assert p.returncode == 0, stderr
     p = _serl("distill", "--run", str(uninterrupted), "--iterations", "0", "--init-from",
-              str(uninterrupted / "distill" / "student.pt"), "--estimator-memory", "--out", str(tmp_path / "eval"))
+              str(uninterrupted / "distill" / "student.pt"), "--out", str(tmp_path / "eval"))
     stdout, stderr = p.communicate(timeout=600)
     assert p.returncode == 0, stderr
-    assert json.loads(stdout.strip().splitlines()[-1])["env_steps"] == 0
+    res = json.loads(stdout.strip().splitlines()[-1])
+    assert res["env_steps"] == 0
+    # The diagnostic: the teacher on the student's velocity estimate.
+    assert 0.0 <= res["teacher_on_student_velocity"]["fall_rate"] <= 1.0
+    assert res["teacher_on_student_velocity"]["velocity_rmse_mps"] > 0  # along the teacher's own path
     p = _serl("distill", "--run", str(uninterrupted), "--iterations", "0")
     _, stderr = p.communicate(timeout=600)
     assert p.returncode == 2 and "--iterations must be > 0, or 0 with --init-from" in stderr
+    p = _serl("distill", "--run", str(uninterrupted), "--iterations", "1", "--estimator-history", "0")
+    _, stderr = p.communicate(timeout=600)
+    assert p.returncode == 2 and "--estimator-history must be >= 1" in stderr
     out = tmp_path / "bundle"
     p = _serl("bundle", "--run", str(uninterrupted), "--out", str(out))
     stdout, stderr = p.communicate(timeout=600)
