@@ -45,6 +45,14 @@ def _distill(a: argparse.Namespace) -> int:
     return 0
 
 
+def _finetune(a: argparse.Namespace) -> int:
+    from serl_codesign.finetune import finetune
+
+    print(json.dumps(finetune(Path(a.run), Path(a.init_from), a.iterations, Path(a.out),
+                              learning_rate=a.learning_rate)))
+    return 0
+
+
 def _bundle(a: argparse.Namespace) -> int:
     from serl_codesign.bundle import make_bundle
 
@@ -89,6 +97,13 @@ def main(argv: list[str] | None = None) -> int:
     d.add_argument("--push-interval", type=float, default=None,
                    help="seconds between pushes while training (default: the task's); evaluation keeps the task's")
     d.set_defaults(func=_distill)
+    f = sub.add_parser("finetune", help="PPO on a distilled student's action head (estimator and GRU frozen)")
+    f.add_argument("--run", required=True)
+    f.add_argument("--init-from", required=True, help="the distilled student.pt to fine-tune")
+    f.add_argument("--iterations", type=int, default=150)
+    f.add_argument("--out", required=True, help="output folder (student.pt, distill_metrics.json)")
+    f.add_argument("--learning-rate", type=float, default=1e-4)
+    f.set_defaults(func=_finetune)
     b = sub.add_parser("bundle", help="write the design bundle (SPEC §6) for the runtime nodes")
     b.add_argument("--run", required=True)
     b.add_argument("--out", required=True)

@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 import pytest
+import torch
 
 ROOT = Path(__file__).resolve().parents[3]
 SERL = ROOT / "install" / "serl_codesign" / "lib" / "serl_codesign" / "serl"
@@ -101,6 +102,22 @@ def test_distill_and_bundle(uninterrupted: Path, tmp_path: Path):
     # The diagnostic: the teacher on the student's velocity estimate.
     assert 0.0 <= res["teacher_on_student_velocity"]["fall_rate"] <= 1.0
     assert res["teacher_on_student_velocity"]["velocity_rmse_mps"] > 0  # along the teacher's own path
+    # PPO on the student's head (estimator and GRU frozen): same layout, same evaluation.
+    p = _serl("finetune", "--run", str(uninterrupted), "--init-from", str(uninterrupted / "distill" / "student.pt"),
+              "--iterations", "1", "--out", str(tmp_path / "ft"))
+    stdout, stderr = p.communicate(timeout=600)
+    assert p.returncode == 0, stderr
+    res = json.loads(stdout.strip().splitlines()[-1])
+    assert res["finetune_iterations"] == 1 and res["student"]["velocity_rmse_mps"] > 0
+    tuned = torch.load(tmp_path / "ft" / "student.pt", weights_only=False)
+    before = torch.load(uninterrupted / "distill" / "student.pt", weights_only=False)
+    assert tuned["cfg"] == before["cfg"]
+    changed = {k for k, w in tuned["student_state_dict"].items() if not torch.equal(w, before["student_state_dict"][k])}
+    assert changed and all(k.startswith("mlp.") for k in changed), changed  # only the head moved
+    p = _serl("finetune", "--run", str(uninterrupted), "--init-from", str(uninterrupted / "distill" / "student.pt"),
+              "--iterations", "0", "--out", str(tmp_path / "ft0"))
+    _, stderr = p.communicate(timeout=600)
+    assert p.returncode == 2 and "--iterations must be >= 1" in stderr
     p = _serl("distill", "--run", str(uninterrupted), "--iterations", "0")
     _, stderr = p.communicate(timeout=600)
     assert p.returncode == 2 and "--iterations must be > 0, or 0 with --init-from" in stderr

@@ -123,3 +123,35 @@ def _check_deployable(model: StudentModel) -> None:
             out = scripted(o)
             assert (out[:, :9] - a).abs().max() < 1e-5
             assert (out[:, 9:] - model.velocity_estimate / VELOCITY_SCALE).abs().max() < 1e-5
+
+
+def test_finetune_actor_with_the_copied_head_acts_like_the_student():
+    """`serl finetune` runs the frozen estimator + GRU inside the env (obs group `latent`) and
+    gives PPO an MLP actor holding a copy of the head: before any update it must act exactly
+    as the distilled student does, step by step."""
+    import numpy as np
+    from rsl_rl.models import MLPModel
+    from serl_codesign.env import EnvConfig, SerlEnv
+    from serl_codesign.finetune import LATENT, FrozenFeatureEnv
+    from serl_codesign.tasks import make_task
+
+    env = SerlEnv(EnvConfig(num_envs=4, envs_per_individual=4, n_threads=1), make_task("locomotion"),
+                  np.array([[0.31, 0.36]]))
+    obs = env.get_observations()
+    torch.manual_seed(7)
+    student = StudentModel(obs, GROUPS, "student", 9, hidden_dims=[32], rnn_hidden_dim=16, estimator_dims=[16],
+                           estimator_memory=True).eval()
+    twin = StudentModel(obs, GROUPS, "student", 9, hidden_dims=[32], rnn_hidden_dim=16, estimator_dims=[16],
+                        estimator_memory=True).eval()
+    twin.load_state_dict(student.state_dict())
+    wrapped = FrozenFeatureEnv(env, twin)
+    o = wrapped.get_observations()
+    actor = MLPModel(o, {"actor": [LATENT]}, "actor", 9, hidden_dims=[32], activation="elu").eval()
+    actor.mlp.load_state_dict(student.mlp.state_dict())
+    student.reset()
+    with torch.no_grad():
+        for _ in range(12):
+            a = student(TensorDict({"policy": o["policy"]}, batch_size=[4]))
+            torch.testing.assert_close(actor(o), a, rtol=0, atol=1e-6)
+            o, _, dones, _ = wrapped.step(a)
+            student.reset(dones)

@@ -1,0 +1,145 @@
+"""`serl finetune`: PPO on the distilled student's action head, the rest of the student frozen.
+
+Distillation copies a teacher that sees the true base velocity. Right after a push the
+student's estimate lags by a few hundred milliseconds, and the teacher's action for the true
+velocity is not the best action for what the student can know (the teacher itself, fed the
+student's estimate, falls about as often as the student). Here the student's estimator and
+GRU stay as distilled, so v̂_t keeps meaning velocity (the policy node's /odom) and the
+features y_t stay what they were, while PPO (rsl_rl) retrains the head y_t -> action on the
+task reward, critic warm-started from the teacher's. Because the frozen part runs inside the
+environment wrapper, y_t is an ordinary observation for PPO: no recurrent minibatches.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from rsl_rl.runners import DistillationRunner, OnPolicyRunner
+from tensordict import TensorDict
+from tqdm import tqdm
+
+from serl_codesign.distill import EVAL_ROBOTS, TeacherOnEstimate, load_widened, student_stats
+from serl_codesign.evolve import peak_rss_mb
+from serl_codesign.training import load_run_config, make_env, preset_of
+
+LATENT = "latent"  # the obs group PPO's actor sees: the frozen student's y_t
+
+
+class FrozenFeatureEnv:
+    """A SerlEnv whose observations gain `latent` = y_t of the frozen student, stepped once
+    per control step and reset where an episode ended (as the policy node does)."""
+
+    def __init__(self, env, student) -> None:
+        self.env, self.student = env, student
+        self._obs: TensorDict | None = None
+
+    def __getattr__(self, name: str):
+        return getattr(self.env, name)
+
+    def _with_latent(self, obs: TensorDict) -> TensorDict:
+        with torch.no_grad():
+            y = self.student.get_latent(obs)
+        obs = obs.clone()
+        obs[LATENT] = y.detach().clone()
+        return obs
+
+    def get_observations(self) -> TensorDict:
+        if self._obs is None:
+            self.student.reset()
+            self._obs = self._with_latent(self.env.get_observations())
+        return self._obs
+
+    def step(self, actions: torch.Tensor):
+        obs, rew, dones, extras = self.env.step(actions)
+        self.student.reset(dones)
+        self._obs = self._with_latent(obs)
+        return self._obs, rew, dones, extras
+
+
+def finetune_cfg(teacher_cfg: dict, student_cfg: dict, steps_per_env: int, learning_rate: float) -> dict:
+    algorithm = copy.deepcopy(teacher_cfg["algorithm"])
+    # A fixed, small step: the adaptive schedule would raise it while the warm start is still close.
+    algorithm.update({"learning_rate": learning_rate, "entropy_coef": 0.0, "schedule": "fixed"})
+    return {
+        "num_steps_per_env": steps_per_env,
+        "save_interval": 10**9,
+        "obs_groups": {"actor": [LATENT], "critic": list(teacher_cfg["obs_groups"]["critic"])},
+        "algorithm": algorithm,
+        "actor": {"class_name": "MLPModel", "hidden_dims": list(student_cfg["hidden_dims"]),
+                  "activation": student_cfg["activation"], "obs_normalization": False,
+                  "distribution_cfg": copy.deepcopy(student_cfg["distribution_cfg"])},
+        "critic": copy.deepcopy(teacher_cfg["critic"]),
+    }
+
+
+def finetune(run_dir: Path, init_from: Path, iterations: int, out_dir: Path, num_envs: int = 512,
+             seed: int = 0, learning_rate: float = 1e-4) -> dict:
+    """PPO on the head of the student in `init_from` (a distill student.pt); writes a student.pt
+    of the same layout and distill_metrics.json (same evaluation as `serl distill`)."""
+    if iterations < 1:
+        raise ValueError(f"--iterations must be >= 1, got {iterations}")
+    run_dir, out_dir = Path(run_dir), Path(out_dir)
+    preset, task, _ = preset_of(run_dir)
+    rc = load_run_config(run_dir)
+    prev = torch.load(init_from, weights_only=False)
+    t, s = prev["design"]
+    out_dir.mkdir(parents=True, exist_ok=True)
+    torch.manual_seed(seed)
+    torch.set_num_threads(preset.torch_threads)
+
+    def student_and_teacher(env):  # the distilled student (and the teacher) bound to `env`
+        with open(os.devnull, "w") as devnull, contextlib.redirect_stdout(devnull):
+            runner = DistillationRunner(env, copy.deepcopy(prev["cfg"]), log_dir=None, device="cpu")
+            runner.load(str(run_dir / "teacher.pt"))
+        student = runner.alg.get_policy()
+        load_widened(student, dict(prev["student_state_dict"]))
+        return student.eval(), runner.alg.teacher
+
+    env = make_env(preset, task, np.array([[t, s]]), seed=seed, envs_per_individual=num_envs, pushes="per_robot")
+    student, _ = student_and_teacher(env)
+    for p in student.parameters():
+        p.requires_grad_(False)
+    wrapped = FrozenFeatureEnv(env, student)
+    cfg = finetune_cfg(rc["train_cfg"], prev["cfg"]["student"], preset.steps_per_env, learning_rate)
+    with open(os.devnull, "w") as devnull, contextlib.redirect_stdout(devnull):
+        runner = OnPolicyRunner(wrapped, copy.deepcopy(cfg), log_dir=str(out_dir / "tensorboard"), device="cpu")
+    runner.alg.actor.mlp.load_state_dict(student.mlp.state_dict())
+    runner.alg.critic.load_state_dict(torch.load(run_dir / "teacher.pt", weights_only=False)["critic_state_dict"])
+    t0 = time.time()
+    with (out_dir / "rsl_rl.log").open("w") as log, \
+            tqdm(total=iterations, desc="finetune", unit="it", file=sys.stderr, dynamic_ncols=True) as bar:
+        done = 0
+        while done < iterations:
+            k = min(10, iterations - done)
+            with contextlib.redirect_stdout(log):
+                runner.learn(k)
+            runner.current_learning_iteration += 1
+            done += k
+            bar.update(k)
+    wall = time.time() - t0
+    student.mlp.load_state_dict(runner.alg.actor.mlp.state_dict())
+    state = student.state_dict()
+    eval_env = make_env(preset, task, np.array([[t, s]]), seed=seed + 1, envs_per_individual=EVAL_ROBOTS,
+                        pushes="per_robot")
+    ev_student, teacher = student_and_teacher(eval_env)
+    ev_student.load_state_dict(state)
+    ev_student.eval()
+    res = {"design": [t, s], "iterations": int(prev.get("iterations", 0)), "finetune_iterations":
+           int(prev.get("finetune_iterations", 0)) + iterations, "wall_time_s": round(wall, 1),
+           "env_steps": iterations * num_envs * preset.steps_per_env, "peak_rss_mb": round(peak_rss_mb(), 1),
+           "student": student_stats(eval_env, ev_student, 0.5, 4242),
+           "teacher": student_stats(eval_env, teacher, 0.5, 4242),
+           "teacher_on_student_velocity": student_stats(eval_env, TeacherOnEstimate(teacher, ev_student), 0.5, 4242)}
+    torch.save({"student_state_dict": state, "cfg": prev["cfg"], "design": [t, s],
+                "iterations": res["iterations"], "finetune_iterations": res["finetune_iterations"]},
+               out_dir / "student.pt")
+    (out_dir / "distill_metrics.json").write_text(json.dumps(res, indent=2))
+    return res
