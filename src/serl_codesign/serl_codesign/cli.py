@@ -41,7 +41,8 @@ def _distill(a: argparse.Namespace) -> int:
     out = Path(a.out) if a.out else None
     print(json.dumps(distill(Path(a.run), a.design, a.iterations, out_dir=out, init_from=init,
                              learning_rate=a.learning_rate, estimator_memory=a.estimator_memory,
-                             push_interval_s=a.push_interval, estimator_history=a.estimator_history)))
+                             push_interval_s=a.push_interval, estimator_history=a.estimator_history,
+                             eval_seed=a.eval_seed)))
     return 0
 
 
@@ -94,6 +95,8 @@ def main(argv: list[str] | None = None) -> int:
     d.add_argument("--estimator-history", type=int, default=1,
                    help="frames the velocity estimator sees: o_t and the K-1 before it (default 1; "
                         "with --init-from, at least the given student's)")
+    d.add_argument("--eval-seed", type=int, default=4242,
+                   help="seed of the final evaluation's random streams (another seed: another 256 robots)")
     d.add_argument("--push-interval", type=float, default=None,
                    help="seconds between pushes while training (default: the task's); evaluation keeps the task's")
     d.set_defaults(func=_distill)

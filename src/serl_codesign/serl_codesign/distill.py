@@ -26,6 +26,7 @@ from serl_codesign.training import load_run_config, make_env, preset_of
 
 VELOCITY_SCALE = 2.0  # privileged obs hold v × 2 (env.get_observations)
 EVAL_ROBOTS = 256  # robots of the final student / teacher evaluation, each with its own pushes
+EVAL_SEED = 4242  # re-seeds every random stream of the evaluation (commands, noise, DR, pushes)
 
 
 class EstimatorDistillation(Distillation):
@@ -143,10 +144,18 @@ def student_stats(env: SerlEnv, policy, speed: float, seed: int) -> dict:
             "fall_rate": float(st.fell.mean()), "velocity_rmse_mps": st.velocity_rmse}
 
 
+def eval_stats(env: SerlEnv, student, teacher, eval_seed: int = EVAL_SEED) -> dict:
+    """The phase-2 evaluation at 0.5 m/s: student, teacher, and the teacher on the student's v̂."""
+    return {"eval_seed": eval_seed,
+            "student": student_stats(env, student, 0.5, eval_seed),
+            "teacher": student_stats(env, teacher, 0.5, eval_seed),
+            "teacher_on_student_velocity": student_stats(env, TeacherOnEstimate(teacher, student), 0.5, eval_seed)}
+
+
 def distill(run_dir: Path, design: str = "best", iterations: int | None = None, num_envs: int = 512,
             seed: int = 0, out_dir: Path | None = None, init_from: Path | None = None,
             learning_rate: float | None = None, estimator_memory: bool = False,
-            push_interval_s: float | None = None, estimator_history: int = 1) -> dict:
+            push_interval_s: float | None = None, estimator_history: int = 1, eval_seed: int = EVAL_SEED) -> dict:
     """Distil the run's teacher; `init_from` (a previous distill's student.pt) continues
     training that student instead of starting from random weights. `push_interval_s`
     pushes the training robots more often than the task does (more push-recovery labels);
@@ -205,9 +214,7 @@ def distill(run_dir: Path, design: str = "best", iterations: int | None = None, 
                         pushes="per_robot")
     res = {"design": [t, s], "iterations": previous_iterations + n_it, "wall_time_s": round(wall, 1),
            "env_steps": n_it * num_envs * preset.steps_per_env, "peak_rss_mb": round(peak_rss_mb(), 1),
-           "student": student_stats(eval_env, student, 0.5, 4242),
-           "teacher": student_stats(eval_env, teacher, 0.5, 4242),
-           "teacher_on_student_velocity": student_stats(eval_env, TeacherOnEstimate(teacher, student), 0.5, 4242)}
+           **eval_stats(eval_env, student, teacher, eval_seed)}
     torch.save({"student_state_dict": student.state_dict(), "cfg": cfg, "design": [t, s],
                 "iterations": previous_iterations + n_it}, out_dir / "student.pt")
     (out_dir / "distill_metrics.json").write_text(json.dumps(res, indent=2))

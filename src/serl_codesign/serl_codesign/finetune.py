@@ -26,7 +26,7 @@ from rsl_rl.runners import DistillationRunner, OnPolicyRunner
 from tensordict import TensorDict
 from tqdm import tqdm
 
-from serl_codesign.distill import EVAL_ROBOTS, TeacherOnEstimate, load_widened, student_stats
+from serl_codesign.distill import EVAL_ROBOTS, eval_stats, load_widened
 from serl_codesign.evolve import peak_rss_mb
 from serl_codesign.training import load_run_config, make_env, preset_of
 
@@ -135,9 +135,7 @@ def finetune(run_dir: Path, init_from: Path, iterations: int, out_dir: Path, num
     res = {"design": [t, s], "iterations": int(prev.get("iterations", 0)), "finetune_iterations":
            int(prev.get("finetune_iterations", 0)) + iterations, "wall_time_s": round(wall, 1),
            "env_steps": iterations * num_envs * preset.steps_per_env, "peak_rss_mb": round(peak_rss_mb(), 1),
-           "student": student_stats(eval_env, ev_student, 0.5, 4242),
-           "teacher": student_stats(eval_env, teacher, 0.5, 4242),
-           "teacher_on_student_velocity": student_stats(eval_env, TeacherOnEstimate(teacher, ev_student), 0.5, 4242)}
+           **eval_stats(eval_env, ev_student, teacher)}
     torch.save({"student_state_dict": state, "cfg": prev["cfg"], "design": [t, s],
                 "iterations": res["iterations"], "finetune_iterations": res["finetune_iterations"]},
                out_dir / "student.pt")
