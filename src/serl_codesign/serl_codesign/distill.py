@@ -8,8 +8,6 @@ import contextlib
 import copy
 import json
 import os
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -17,12 +15,11 @@ import torch
 from rsl_rl.algorithms import Distillation
 from rsl_rl.runners import DistillationRunner
 from torch import nn
-from tqdm import tqdm
 
 from serl_codesign.env import PRIVILEGED_VEL_DIM, SerlEnv
 from serl_codesign.evaluate import rollout
 from serl_codesign.evolve import peak_rss_mb
-from serl_codesign.training import load_run_config, make_env, preset_of
+from serl_codesign.training import learn_with_progress, load_run_config, make_env, preset_of
 
 VELOCITY_SCALE = 2.0  # privileged obs hold v × 2 (env.get_observations)
 EVAL_ROBOTS = 256  # robots of the final student / teacher evaluation, each with its own pushes
@@ -144,8 +141,12 @@ def student_stats(env: SerlEnv, policy, speed: float, seed: int) -> dict:
             "fall_rate": float(st.fell.mean()), "velocity_rmse_mps": st.velocity_rmse}
 
 
-def eval_stats(env: SerlEnv, student, teacher, eval_seed: int = EVAL_SEED) -> dict:
-    """The phase-2 evaluation at 0.5 m/s: student, teacher, and the teacher on the student's v̂."""
+def eval_stats(preset, task: str, design: tuple[float, float], student, teacher, seed: int,
+               eval_seed: int = EVAL_SEED) -> dict:
+    """The phase-2 evaluation: EVAL_ROBOTS robots of `design` at 0.5 m/s, each with its own
+    pushes; student, teacher, and the teacher on the student's v̂."""
+    env = make_env(preset, task, np.array([design]), seed=seed + 1, envs_per_individual=EVAL_ROBOTS,
+                   pushes="per_robot")
     return {"eval_seed": eval_seed,
             "student": student_stats(env, student, 0.5, eval_seed),
             "teacher": student_stats(env, teacher, 0.5, eval_seed),
@@ -194,27 +195,13 @@ def distill(run_dir: Path, design: str = "best", iterations: int | None = None, 
             raise ValueError(f"{init_from}: student was distilled for design {prev['design']}, not {[t, s]}")
         load_widened(runner.alg.get_policy(), dict(prev["student_state_dict"]))
         previous_iterations = int(prev.get("iterations", 0))
-    t0 = time.time()
-    log = (out_dir / "rsl_rl.log").open("w")
-    chunk = 10
-    with tqdm(total=n_it, desc="distill", unit="it", file=sys.stderr, dynamic_ncols=True) as bar:
-        done = 0
-        while done < n_it:
-            k = min(chunk, n_it - done)
-            with contextlib.redirect_stdout(log):
-                runner.learn(k)
-            runner.current_learning_iteration += 1
-            done += k
-            bar.update(k)
-    wall = time.time() - t0
+    wall = learn_with_progress(runner, n_it, out_dir / "rsl_rl.log", "distill")
     student = runner.alg.get_policy()
     teacher = runner.alg.teacher
     student.eval()
-    eval_env = make_env(preset, task, np.array([[t, s]]), seed=seed + 1, envs_per_individual=EVAL_ROBOTS,
-                        pushes="per_robot")
     res = {"design": [t, s], "iterations": previous_iterations + n_it, "wall_time_s": round(wall, 1),
            "env_steps": n_it * num_envs * preset.steps_per_env, "peak_rss_mb": round(peak_rss_mb(), 1),
-           **eval_stats(eval_env, student, teacher, eval_seed)}
+           **eval_stats(preset, task, (t, s), student, teacher, seed, eval_seed)}
     torch.save({"student_state_dict": student.state_dict(), "cfg": cfg, "design": [t, s],
                 "iterations": previous_iterations + n_it}, out_dir / "student.pt")
     (out_dir / "distill_metrics.json").write_text(json.dumps(res, indent=2))

@@ -16,19 +16,16 @@ import contextlib
 import copy
 import json
 import os
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import torch
 from rsl_rl.runners import DistillationRunner, OnPolicyRunner
 from tensordict import TensorDict
-from tqdm import tqdm
 
-from serl_codesign.distill import EVAL_ROBOTS, eval_stats, load_widened
+from serl_codesign.distill import eval_stats, load_widened
 from serl_codesign.evolve import peak_rss_mb
-from serl_codesign.training import load_run_config, make_env, preset_of
+from serl_codesign.training import learn_with_progress, load_run_config, make_env, preset_of
 
 LATENT = "latent"  # the obs group PPO's actor sees: the frozen student's y_t
 
@@ -46,9 +43,7 @@ class FrozenFeatureEnv:
 
     def _with_latent(self, obs: TensorDict) -> TensorDict:
         with torch.no_grad():
-            y = self.student.get_latent(obs)
-        obs = obs.clone()
-        obs[LATENT] = y.detach().clone()
+            obs[LATENT] = self.student.get_latent(obs)  # SerlEnv builds a fresh TensorDict each step
         return obs
 
     def get_observations(self) -> TensorDict:
@@ -95,16 +90,13 @@ def finetune(run_dir: Path, init_from: Path, iterations: int, out_dir: Path, num
     torch.manual_seed(seed)
     torch.set_num_threads(preset.torch_threads)
 
-    def student_and_teacher(env):  # the distilled student (and the teacher) bound to `env`
-        with open(os.devnull, "w") as devnull, contextlib.redirect_stdout(devnull):
-            runner = DistillationRunner(env, copy.deepcopy(prev["cfg"]), log_dir=None, device="cpu")
-            runner.load(str(run_dir / "teacher.pt"))
-        student = runner.alg.get_policy()
-        load_widened(student, dict(prev["student_state_dict"]))
-        return student.eval(), runner.alg.teacher
-
     env = make_env(preset, task, np.array([[t, s]]), seed=seed, envs_per_individual=num_envs, pushes="per_robot")
-    student, _ = student_and_teacher(env)
+    with open(os.devnull, "w") as devnull, contextlib.redirect_stdout(devnull):
+        distilled = DistillationRunner(env, copy.deepcopy(prev["cfg"]), log_dir=None, device="cpu")
+        distilled.load(str(run_dir / "teacher.pt"))
+    student, teacher = distilled.alg.get_policy(), distilled.alg.teacher
+    load_widened(student, dict(prev["student_state_dict"]))
+    student.eval()
     for p in student.parameters():
         p.requires_grad_(False)
     wrapped = FrozenFeatureEnv(env, student)
@@ -113,29 +105,13 @@ def finetune(run_dir: Path, init_from: Path, iterations: int, out_dir: Path, num
         runner = OnPolicyRunner(wrapped, copy.deepcopy(cfg), log_dir=str(out_dir / "tensorboard"), device="cpu")
     runner.alg.actor.mlp.load_state_dict(student.mlp.state_dict())
     runner.alg.critic.load_state_dict(torch.load(run_dir / "teacher.pt", weights_only=False)["critic_state_dict"])
-    t0 = time.time()
-    with (out_dir / "rsl_rl.log").open("w") as log, \
-            tqdm(total=iterations, desc="finetune", unit="it", file=sys.stderr, dynamic_ncols=True) as bar:
-        done = 0
-        while done < iterations:
-            k = min(10, iterations - done)
-            with contextlib.redirect_stdout(log):
-                runner.learn(k)
-            runner.current_learning_iteration += 1
-            done += k
-            bar.update(k)
-    wall = time.time() - t0
+    wall = learn_with_progress(runner, iterations, out_dir / "rsl_rl.log", "finetune")
     student.mlp.load_state_dict(runner.alg.actor.mlp.state_dict())
     state = student.state_dict()
-    eval_env = make_env(preset, task, np.array([[t, s]]), seed=seed + 1, envs_per_individual=EVAL_ROBOTS,
-                        pushes="per_robot")
-    ev_student, teacher = student_and_teacher(eval_env)
-    ev_student.load_state_dict(state)
-    ev_student.eval()
     res = {"design": [t, s], "iterations": int(prev.get("iterations", 0)), "finetune_iterations":
            int(prev.get("finetune_iterations", 0)) + iterations, "wall_time_s": round(wall, 1),
            "env_steps": iterations * num_envs * preset.steps_per_env, "peak_rss_mb": round(peak_rss_mb(), 1),
-           **eval_stats(eval_env, ev_student, teacher)}
+           **eval_stats(preset, task, (t, s), student, teacher, seed)}
     torch.save({"student_state_dict": state, "cfg": prev["cfg"], "design": [t, s],
                 "iterations": res["iterations"], "finetune_iterations": res["finetune_iterations"]},
                out_dir / "student.pt")

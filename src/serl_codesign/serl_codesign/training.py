@@ -8,11 +8,14 @@ import copy
 import dataclasses
 import json
 import os
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
 import torch
 from rsl_rl.runners import OnPolicyRunner
+from tqdm import tqdm
 
 from serl_codesign.env import EnvConfig, SerlEnv
 from serl_codesign.presets import Preset, get_preset
@@ -35,6 +38,23 @@ class SerlRunner(OnPolicyRunner):
         with contextlib.redirect_stdout(log_file):
             self.learn(iterations)
         self.current_learning_iteration += 1
+
+
+def learn_with_progress(runner, iterations: int, log_path: Path, desc: str, chunk: int = 10) -> float:
+    """rsl_rl `learn()` in chunks of `chunk` iterations: its console report goes to `log_path`,
+    a progress bar with ETA to stderr. Returns the wall time in seconds."""
+    t0 = time.time()
+    with Path(log_path).open("w") as log, \
+            tqdm(total=iterations, desc=desc, unit="it", file=sys.stderr, dynamic_ncols=True) as bar:
+        done = 0
+        while done < iterations:
+            k = min(chunk, iterations - done)
+            with contextlib.redirect_stdout(log):
+                runner.learn(k)
+            runner.current_learning_iteration += 1
+            done += k
+            bar.update(k)
+    return time.time() - t0
 
 
 def train_cfg_for(preset: Preset) -> dict:
