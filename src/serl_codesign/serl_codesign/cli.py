@@ -15,7 +15,7 @@ def _evolve(a: argparse.Namespace) -> int:
     from serl_codesign.evolve import evolve
     from serl_codesign.presets import get_preset
 
-    best = evolve(a.task, get_preset(a.preset), a.seed, Path(a.out), resume=a.resume)
+    best = evolve(a.task, get_preset(a.preset), a.seed, Path(a.out), resume=a.resume, pushes=a.pushes)
     print(json.dumps(best))
     return 0
 
@@ -23,14 +23,15 @@ def _evolve(a: argparse.Namespace) -> int:
 def _sweep(a: argparse.Namespace) -> int:
     from serl_codesign.sweep import sweep
 
-    print(json.dumps(sweep(Path(a.run), retrain=a.retrain, replicas=a.replicas, pushes=a.pushes)["grid_optimum"]))
+    print(json.dumps(sweep(Path(a.run), retrain=a.retrain, replicas=a.replicas, pushes=a.pushes,
+                           episode_s=a.episode_s, accounting=a.accounting, name=a.name)["grid_optimum"]))
     return 0
 
 
 def _evaluate(a: argparse.Namespace) -> int:
     from serl_codesign.evaluate import evaluate
 
-    print(json.dumps(evaluate(Path(a.run))))
+    print(json.dumps(evaluate(Path(a.run), num_envs=a.num_envs, episode_s=a.episode_s)))
     return 0
 
 
@@ -70,6 +71,9 @@ def main(argv: list[str] | None = None) -> int:
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--out", required=True)
     e.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.pt")
+    e.add_argument("--pushes", choices=("shared", "per_replica"), default="shared",
+                   help="shared: one push stream for every robot; per_replica: replica k of every "
+                        "individual gets push k (both fair between individuals)")
     e.set_defaults(func=_evolve)
     s = sub.add_parser("sweep", help="teacher reward over the whole design grid")
     s.add_argument("--run", required=True)
@@ -78,9 +82,16 @@ def main(argv: list[str] | None = None) -> int:
                    help="robots (episodes) per design cell; more = less noise on a flat surface")
     s.add_argument("--pushes", choices=("per_replica", "shared"), default="per_replica",
                    help="per_replica: replica k of every design gets push k; shared: one push for the grid")
+    s.add_argument("--accounting", choices=("fitness", "episode"), default="fitness",
+                   help="headline reward: fitness = summed over the horizon through falls and resets, as "
+                        "the GA's fitness; episode = the return until the first fall (both are written)")
+    s.add_argument("--episode-s", type=float, default=10.0, help="horizon of the rollout, seconds")
+    s.add_argument("--name", default=None, help="output name in RUN (default sweep, or sweep_retrain)")
     s.set_defaults(func=_sweep)
     v = sub.add_parser("evaluate", help="tracking error, falls and COT of the teacher at the best design")
     v.add_argument("--run", required=True)
+    v.add_argument("--num-envs", type=int, default=64, help="robots per command, each with its own pushes")
+    v.add_argument("--episode-s", type=float, default=None, help="episode length (default: the task's, 20 s)")
     v.set_defaults(func=_evaluate)
     d = sub.add_parser("distill", help="phase 2: distil the teacher into the deployable GRU student")
     d.add_argument("--run", required=True)

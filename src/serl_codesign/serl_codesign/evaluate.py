@@ -16,17 +16,28 @@ from serl_codesign.training import load_teacher, make_env, preset_of
 
 G = 9.81
 
+# Commands off the forward axis (vx, vy, yaw rate) at which the locomotion teacher's falls
+# are reported too: standing, backwards, sideways, turning, all inside the task's ranges.
+OTHER_COMMANDS = {
+    "stand": (0.0, 0.0, 0.0), "backward_0.2": (-0.2, 0.0, 0.0), "left_0.2": (0.3, 0.2, 0.0),
+    "right_0.2": (0.3, -0.2, 0.0), "turn_left_0.5": (0.3, 0.0, 0.5), "turn_right_0.5": (0.3, 0.0, -0.5),
+}
+
 
 @dataclass
 class RolloutStats:
-    """Per-env statistics of one episode from reset; an env stops counting when it falls."""
+    """Per-env statistics of one episode from reset; an env stops counting when it falls,
+    except `reward_with_resets`, which keeps counting through falls and auto-resets."""
 
-    reward: np.ndarray  # (N,) accumulated reward
+    reward: np.ndarray  # (N,) accumulated reward until the first fall (the episode return)
     fell: np.ndarray  # (N,) bool
     vel_error: np.ndarray  # (N,) mean |v_xy - cmd_xy| while upright
     mean_vx: np.ndarray  # (N,) mean forward velocity while upright
     mean_power: np.ndarray  # (N,) mean sum |tau qd| while upright, W
     distance: np.ndarray  # (N,) x travelled while upright
+    # (N,) accumulated reward over the whole horizon, a fallen robot reset and counting on:
+    # what the GA's fitness adds up during training (SerlEnv.reward_sum)
+    reward_with_resets: np.ndarray | None = None
     velocity_rmse: float | None = None  # of a student's velocity estimate, m/s
 
 
@@ -66,7 +77,8 @@ def rollout(env: SerlEnv, policy, steps: int, settle_steps: int = 50) -> Rollout
             x_last[alive] = r.base_pos[alive, 0]
     c = np.maximum(count, 1)
     rmse = float(np.sqrt(est_sq / est_n)) if est_n else None
-    return RolloutStats(reward, ~alive, err / c, vx / c, power / c, x_last - x0, rmse)
+    return RolloutStats(reward, ~alive, err / c, vx / c, power / c, x_last - x0,
+                        reward_with_resets=env.reward_sum.copy(), velocity_rmse=rmse)
 
 
 def robot_mass(env: SerlEnv) -> np.ndarray:
@@ -74,16 +86,18 @@ def robot_mass(env: SerlEnv) -> np.ndarray:
 
 
 def evaluate(run_dir: Path, speeds: tuple[float, ...] = (0.25, 0.5, 0.75), num_envs: int = 64,
-             seed: int = 12345, design: tuple[float, float] | None = None) -> dict:
+             seed: int = 12345, design: tuple[float, float] | None = None, episode_s: float | None = None) -> dict:
+    """Each robot meets its own pushes (`per_robot`): 64 robots x 4 pushes per episode, not the
+    4 pushes that one stream shared by all of them would give."""
     run_dir = Path(run_dir)
     preset, task, _ = preset_of(run_dir)
     best = json.loads((run_dir / "best_design.json").read_text())
     design = design or (best["thigh_m"], best["shin_m"])
     designs = np.tile(np.asarray(design, dtype=np.float64), (num_envs, 1))
-    env = make_env(preset, task, designs, seed=seed, envs_per_individual=1)
+    env = make_env(preset, task, designs, seed=seed, envs_per_individual=1, pushes="per_robot")
     runner = load_teacher(run_dir, env)
     policy = runner.get_inference_policy()
-    steps = env.max_episode_length  # 20 s with pushes every 5 s
+    steps = env.max_episode_length if episode_s is None else int(round(episode_s / env.dt))  # 20 s, pushes every 5 s
     out: dict = {"task": task, "design": list(design), "num_envs": num_envs, "seed": seed,
                  "episode_s": steps * env.dt, "tracking": {}}
     mass = robot_mass(env)
@@ -114,6 +128,15 @@ def evaluate(run_dir: Path, speeds: tuple[float, ...] = (0.25, 0.5, 0.75), num_e
     st = rollout(env, policy, steps)
     vmax = float(np.mean(st.mean_vx[~st.fell])) if (~st.fell).any() else 0.0
     out["max_velocity_mps"] = vmax
+    if task != "max_velocity":  # off the forward axis, and the task's own random command stream
+        out["fall_rate_by_command"] = {}
+        for name, cmd in OTHER_COMMANDS.items():
+            env.seed(seed)
+            env.fix_command(np.array(cmd))
+            out["fall_rate_by_command"][name] = float(np.mean(rollout(env, policy, steps).fell))
+        env.seed(seed)
+        env.fix_command(None)
+        out["fall_rate_task_commands"] = float(np.mean(rollout(env, policy, steps).fell))
     out["froude"] = vmax**2 / (G * (design[0] + design[1]))
     for k in ("wall_time_s", "env_steps", "peak_rss_mb"):
         out[k] = best.get(k)

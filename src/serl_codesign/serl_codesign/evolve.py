@@ -43,22 +43,32 @@ def peak_rss_mb() -> float:
 
 
 def evolve(task: str, preset: Preset, seed: int, out: Path, resume: bool = False,
-           stop_after_chunks: int | None = None) -> dict:
+           stop_after_chunks: int | None = None, pushes: str = "shared") -> dict:
     """Run SERL into `out`; returns the best design. `stop_after_chunks` (tests) stops early
-    as if killed after that many chunks were checkpointed."""
+    as if killed after that many chunks were checkpointed. `pushes` (EnvConfig.pushes), both
+    fair between individuals: `shared`, one push stream for all robots (2 pushes per chunk);
+    `per_replica`, replica k of every individual gets push k (one stream per replica index,
+    as the commands already are), so the teacher meets 16 times as many different pushes."""
     out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(preset.torch_threads)
     ga = GeneticAlgorithm(GAConfig(population_size=preset.population_size,
                                    variance_threshold=preset.variance_threshold), seed=seed)
     warm_rng = np.random.default_rng([seed, 99])
     train_cfg = train_cfg_for(preset)
-    run_config = {"task": task, "preset": preset.name, "seed": seed, "preset_values": preset.to_dict(),
-                  "train_cfg": train_cfg, "ga": ga.cfg.to_dict()}
-    (out / "run_config.json").write_text(json.dumps(run_config, indent=2))
+    run_config = {"task": task, "preset": preset.name, "seed": seed, "pushes": pushes,
+                  "preset_values": preset.to_dict(), "train_cfg": train_cfg, "ga": ga.cfg.to_dict()}
+    config_path = out / "run_config.json"
+    if resume and config_path.exists():  # a resumed run must be the run it continues
+        before = json.loads(config_path.read_text())
+        for key in ("task", "preset", "seed", "pushes"):
+            if before.get(key, "shared" if key == "pushes" else None) != run_config[key]:
+                raise ValueError(f"--resume with {key}={run_config[key]!r}, but {out} was started with "
+                                 f"{key}={before.get(key)!r}")
+    config_path.write_text(json.dumps(run_config, indent=2))
 
     designs = ga.initial_population()
     torch.manual_seed(seed)  # the networks' initial weights
-    env = make_env(preset, task, designs, seed=seed)
+    env = make_env(preset, task, designs, seed=seed, pushes=pushes)
     runner = make_runner(env, train_cfg, log_dir=str(out / "tensorboard"))
     history: list[dict] = []
     chunk, env_steps, wall = 0, 0, 0.0

@@ -28,57 +28,102 @@ def quadratic_optimum(values: np.ndarray, grid: np.ndarray) -> tuple[int, int, n
     return int(i), int(j), fit
 
 
+ACCOUNTINGS = ("fitness", "episode")
+
+
+def optimum_interval(values: np.ndarray, grid: np.ndarray, n_boot: int = 1000, seed: int = 0) -> dict:
+    """5-95 % interval of the fitted optimum, by resampling the residuals about the surface:
+    how far the cell noise alone can move it."""
+    _, _, fit = quadratic_optimum(values, grid)
+    res = (grid - fit).ravel()
+    rng = np.random.default_rng(seed)
+    opt = np.array([quadratic_optimum(values, fit + rng.choice(res, size=grid.shape))[:2] for _ in range(n_boot)])
+    q = lambda k: [float(values[int(x)]) for x in np.percentile(opt[:, k], [5, 95], method="nearest")]  # noqa: E731
+    return {"thigh_m": q(0), "shin_m": q(1)}
+
+
+def summarize(values: np.ndarray, grid: np.ndarray, ga: tuple[float, float] | None) -> dict:
+    """Fitted optimum, its noise interval, the raw best cell, and the GA's distance to the optimum."""
+    i, j, fit = quadratic_optimum(values, grid)
+    ri, rj = np.unravel_index(np.argmax(grid), grid.shape)
+    out = {
+        "reward": grid.round(5).tolist(),
+        "grid_optimum": {"thigh_m": float(values[i]), "shin_m": float(values[j]), "reward_fit": float(fit[i, j]),
+                         "method": "argmax of a least-squares quadratic surface over the grid",
+                         "residual_std": float((grid - fit).std()),
+                         "interval_5_95": optimum_interval(values, grid)},
+        "raw_argmax": {"thigh_m": float(values[ri]), "shin_m": float(values[rj]), "reward": float(grid[ri, rj])},
+    }
+    if ga is not None:
+        out["ga_vs_grid_m"] = {"thigh": round(abs(ga[0] - values[i]), 3), "shin": round(abs(ga[1] - values[j]), 3)}
+    return out
+
+
 def sweep(run_dir: Path, retrain: bool = False, replicas: int = 16, episode_s: float = 10.0,
-          seed: int = 777, pushes: str = "per_replica") -> dict:
-    """`pushes` (EnvConfig.pushes): per_replica by default, so that a cell's replicas meet
+          seed: int = 777, pushes: str = "per_replica", accounting: str = "fitness",
+          name: str | None = None) -> dict:
+    """One rollout of the teacher on every design gives two reward accountings:
+
+    - `fitness` (the headline by default): reward added up over the whole horizon, a fallen
+      robot reset and counting on. This is what the GA's fitness sums during training
+      (`SerlEnv.reward_sum`), so it checks whether the GA found the maximum of its own objective.
+    - `episode`: the return until the first fall. This ranks designs by how rarely they fall.
+      (only_positive_rewards clips the termination penalty, so a fall costs the `fitness`
+      accounting little and costs `episode` the rest of the horizon.)
+
+    `pushes` (EnvConfig.pushes): per_replica by default, so that a cell's replicas meet
     different pushes (as the GA's fitness sums over some forty push events) while every
     design meets the same ones; `shared` gives the whole grid one push per interval."""
+    if accounting not in ACCOUNTINGS:
+        raise ValueError(f"accounting must be one of {ACCOUNTINGS}, got {accounting!r}")
     run_dir = Path(run_dir)
     preset, task, _ = preset_of(run_dir)
     step = 0.05 if retrain else 0.01
     values = np.round(np.arange(0.20, 0.40 + 1e-9, step), 2)
     designs = np.array([(t, s) for t in values for s in values])
     steps = int(round(episode_s / 0.02))
+    per_design = {k: np.zeros(len(designs)) for k in ("fitness", "episode", "fall_rate")}
+
+    def record(k: slice | int, st, n: int) -> None:
+        per_design["fitness"][k] = st.reward_with_resets.reshape(n, -1).mean(axis=1)
+        per_design["episode"][k] = st.reward.reshape(n, -1).mean(axis=1)
+        per_design["fall_rate"][k] = st.fell.reshape(n, -1).mean(axis=1)
+
     if retrain:
-        rewards = np.zeros(len(designs))
         for k, d in enumerate(designs):
             env = make_env(preset, task, d[None], seed=seed, envs_per_individual=64, pushes=pushes)
             runner = make_runner(env, load_teacher_cfg(run_dir), log_dir=None)
             torch.manual_seed(seed)
             with open("/dev/null", "w") as devnull:
                 runner.learn_quietly(preset.warmup_iterations, devnull)
-            rewards[k] = rollout(env, runner.get_inference_policy(), steps).reward.mean()
+            record(slice(k, k + 1), rollout(env, runner.get_inference_policy(), steps), 1)
     else:
         env = make_env(preset, task, designs, seed=seed, envs_per_individual=replicas, pushes=pushes)
         runner = load_teacher(run_dir, env)
         torch.manual_seed(seed)
-        st = rollout(env, runner.get_inference_policy(), steps)
-        rewards = st.reward.reshape(len(designs), replicas).mean(axis=1)
-    grid = rewards.reshape(len(values), len(values))
-    i, j, fit = quadratic_optimum(values, grid)
-    ri, rj = np.unravel_index(np.argmax(grid), grid.shape)
+        record(slice(None), rollout(env, runner.get_inference_policy(), steps), len(designs))
+    grids = {k: v.reshape(len(values), len(values)) for k, v in per_design.items()}
     ga = None
     best_path = run_dir / "best_design.json"
     if best_path.exists():
         b = json.loads(best_path.read_text())
         ga = (b["thigh_m"], b["shin_m"])
+    other = "episode" if accounting == "fitness" else "fitness"
     out = {
         "task": task, "retrain": retrain, "episode_s": episode_s, "replicas": replicas, "pushes": pushes,
-        "thigh_m": values.tolist(), "shin_m": values.tolist(), "reward": grid.round(5).tolist(),
-        "grid_optimum": {"thigh_m": float(values[i]), "shin_m": float(values[j]),
-                         "reward_fit": float(fit[i, j]),
-                         "method": "argmax of a least-squares quadratic surface over the grid",
-                         "residual_std": float((grid - fit).std())},
-        "raw_argmax": {"thigh_m": float(values[ri]), "shin_m": float(values[rj]), "reward": float(grid[ri, rj])},
+        "accounting": accounting, "thigh_m": values.tolist(), "shin_m": values.tolist(),
+        **summarize(values, grids[accounting], ga),
         "ga_design": None if ga is None else {"thigh_m": ga[0], "shin_m": ga[1]},
+        f"{other}_accounting": summarize(values, grids[other], ga),
+        "fall_rate": grids["fall_rate"].round(4).tolist(),
     }
-    if ga is not None:
-        out["ga_vs_grid_m"] = {"thigh": round(abs(ga[0] - values[i]), 3), "shin": round(abs(ga[1] - values[j]), 3)}
-    name = "sweep_retrain" if retrain else "sweep"
+    name = name or ("sweep_retrain" if retrain else "sweep")
     (run_dir / f"{name}.json").write_text(json.dumps(out, indent=1))
     from serl_codesign.plots import plot_sweep
 
     plot_sweep(out, run_dir / f"{name}.png", ga_design=ga)
+    plot_sweep({"thigh_m": out["thigh_m"], "shin_m": out["shin_m"], **out[f"{other}_accounting"]},
+               run_dir / f"{name}_{other}.png", ga_design=ga)
     return out
 
 

@@ -115,3 +115,21 @@ def test_push_interval_override_pushes_more_often():
         with pytest.raises(ValueError, match="push interval must be > 0"):
             make_env(get_preset("smoke"), "locomotion", np.array([[0.31, 0.36]]), seed=0,
                      envs_per_individual=2, push_interval_s=bad)
+
+
+def test_rollout_counts_reward_through_falls_only_with_resets(env):
+    """The sweep's two accountings: the episode return stops at a fall, the GA's fitness
+    (reward_with_resets) keeps adding after the auto-reset, so it is never less."""
+    from serl_codesign.evaluate import rollout
+
+    calls = []
+
+    def flail_then_stand(obs):  # flailing falls over; standing after the reset earns reward
+        calls.append(1)
+        return torch.full((8, 9), 3.0 if len(calls) <= 60 else 0.0)
+
+    st = rollout(env, flail_then_stand, steps=150)
+    assert st.fell.any(), "the flailing policy must fall for this test to mean anything"
+    assert (st.reward_with_resets >= st.reward - 1e-9).all()
+    assert (st.reward_with_resets[st.fell] > st.reward[st.fell]).all()
+    np.testing.assert_allclose(st.reward_with_resets[~st.fell], st.reward[~st.fell])

@@ -9,6 +9,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -69,6 +70,50 @@ def test_kill_and_resume_gives_the_same_history(uninterrupted: Path, tmp_path: P
     _, stderr = p.communicate(timeout=600)
     assert p.returncode == 0, stderr
     assert _history(out) == _history(uninterrupted)
+
+
+def test_sweep_writes_both_accountings(uninterrupted: Path):
+    """`serl sweep` on the smoke teacher (1 robot per design, a short horizon): the grid, the
+    GA's fitness accounting (through falls) never below the episode return, fall rates."""
+    p = _serl("sweep", "--run", str(uninterrupted), "--replicas", "1", "--episode-s", "1.0", "--name", "sweep_smoke")
+    stdout, stderr = p.communicate(timeout=600)
+    assert p.returncode == 0, stderr
+    out = json.loads((uninterrupted / "sweep_smoke.json").read_text())
+    assert json.loads(stdout.strip().splitlines()[-1]) == out["grid_optimum"]
+    fitness, episode = np.array(out["reward"]), np.array(out["episode_accounting"]["reward"])
+    assert fitness.shape == episode.shape == (21, 21) and out["accounting"] == "fitness"
+    assert (fitness >= episode - 1e-4).all()
+    falls = np.array(out["fall_rate"])
+    assert ((falls >= 0) & (falls <= 1)).all()
+    for acc in (out, out["episode_accounting"]):
+        assert set(acc["ga_vs_grid_m"]) == {"thigh", "shin"}
+        assert 0.2 <= acc["grid_optimum"]["thigh_m"] <= 0.4
+    assert (uninterrupted / "sweep_smoke.png").stat().st_size > 1000
+
+
+def test_evaluate_writes_metrics(uninterrupted: Path):
+    """`serl evaluate` on the smoke teacher (4 robots, 1 s): tracking, falls at the forward
+    speeds, off the forward axis and under the task's own commands, COT, Froude."""
+    p = _serl("evaluate", "--run", str(uninterrupted), "--num-envs", "4", "--episode-s", "1.0")
+    stdout, stderr = p.communicate(timeout=600)
+    assert p.returncode == 0, stderr
+    m = json.loads((uninterrupted / "metrics.json").read_text())
+    assert json.loads(stdout.strip().splitlines()[-1]) == m
+    assert set(m["tracking"]) == {"0.25", "0.50", "0.75"} and m["num_envs"] == 4 and m["episode_s"] == 1.0
+    rates = [m["fall_rate"], m["fall_rate_task_commands"], *m["fall_rate_by_command"].values()]
+    assert len(m["fall_rate_by_command"]) == 6 and all(0.0 <= r <= 1.0 for r in rates)
+    assert m["froude"] >= 0 and m["env_steps"] > 0
+
+
+def test_resume_refuses_other_settings(tmp_path: Path):
+    """--resume continues the run it names: other pushes than it was started with are refused."""
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "run_config.json").write_text(json.dumps({"task": "locomotion", "preset": "smoke", "seed": 0}))
+    p = _serl("evolve", "--task", "locomotion", "--preset", "smoke", "--seed", "0", "--out", str(out), "--resume",
+              "--pushes", "per_replica")
+    _, stderr = p.communicate(timeout=120)
+    assert p.returncode == 2 and "pushes='per_replica'" in stderr and "Traceback" not in stderr
 
 
 def test_bad_arguments_exit_2(tmp_path: Path):

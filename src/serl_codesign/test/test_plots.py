@@ -93,3 +93,23 @@ def test_plot_sweep_rejects_bad_shape(tmp_path: Path) -> None:
     sweep = {"thigh_m": [0.2, 0.3], "shin_m": [0.2, 0.3, 0.4], "reward": [[0.0, 1.0]] * 3}
     with pytest.raises(ValueError, match="shape"):
         plot_sweep(sweep, tmp_path / "bad.png", None)
+
+
+def test_sweep_summary_finds_a_known_optimum():
+    """The fitted optimum of a noisy analytic surface, its noise interval around it, and
+    the GA's distance to it."""
+    from serl_codesign.sweep import summarize
+
+    v = np.round(np.arange(0.20, 0.40 + 1e-9, 0.01), 2)
+    t, s = np.meshgrid(v, v, indexing="ij")
+    grid = 15.0 - 40 * (t - 0.31) ** 2 - 60 * (s - 0.36) ** 2
+    noisy = grid + np.random.default_rng(0).normal(0, 0.05, grid.shape)
+    out = summarize(v, noisy, ga=(0.30, 0.36))
+    opt = out["grid_optimum"]
+    assert abs(opt["thigh_m"] - 0.31) <= 0.011 and abs(opt["shin_m"] - 0.36) <= 0.011
+    lo, hi = opt["interval_5_95"]["thigh_m"]
+    assert lo <= 0.31 <= hi and hi - lo <= 0.05
+    assert out["ga_vs_grid_m"]["shin"] <= 0.011 and out["raw_argmax"]["reward"] == pytest.approx(noisy.max())
+    flat = summarize(v, 15.0 + np.random.default_rng(1).normal(0, 0.05, grid.shape), ga=None)
+    lo, hi = flat["grid_optimum"]["interval_5_95"]["thigh_m"]
+    assert hi - lo > 0.05, "a flat surface must not yield a tight optimum"
