@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -15,7 +16,12 @@ def _evolve(a: argparse.Namespace) -> int:
     from serl_codesign.evolve import evolve
     from serl_codesign.presets import get_preset
 
-    best = evolve(a.task, get_preset(a.preset), a.seed, Path(a.out), resume=a.resume, pushes=a.pushes)
+    preset = get_preset(a.preset)
+    if a.evolutions is not None:
+        if a.evolutions < 1:
+            raise ValueError(f"--evolutions must be at least 1, got {a.evolutions}")
+        preset = dataclasses.replace(preset, num_evolutions=a.evolutions)
+    best = evolve(a.task, preset, a.seed, Path(a.out), resume=a.resume, pushes=a.pushes)
     print(json.dumps(best))
     return 0
 
@@ -74,6 +80,7 @@ def main(argv: list[str] | None = None) -> int:
     e.add_argument("--pushes", choices=("shared", "per_replica"), default="shared",
                    help="shared: one push stream for every robot; per_replica: replica k of every "
                         "individual gets push k (both fair between individuals)")
+    e.add_argument("--evolutions", type=int, default=None, help="override the preset's number of evolution iterations")
     e.set_defaults(func=_evolve)
     s = sub.add_parser("sweep", help="teacher reward over the whole design grid")
     s.add_argument("--run", required=True)

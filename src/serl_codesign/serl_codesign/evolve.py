@@ -42,6 +42,19 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+def _check_resumable(before: dict, now: dict, out: Path) -> None:
+    """A resumed run must be the run it continues. Only the number of evolution iterations may
+    differ, so that a finished run can be extended: every chunk depends on (seed, chunk) alone,
+    so the extension equals a run started with the larger number."""
+    now = json.loads(json.dumps(now))  # tuples as the saved file has them: lists
+    for key in ("task", "preset", "seed", "pushes", "preset_values"):
+        a, b = before.get(key, "shared" if key == "pushes" else None), now[key]
+        if key == "preset_values" and isinstance(a, dict):
+            a, b = {**a, "num_evolutions": None}, {**b, "num_evolutions": None}
+        if a != b:
+            raise ValueError(f"--resume with {key}={now[key]!r}, but {out} was started with {key}={before.get(key)!r}")
+
+
 def evolve(task: str, preset: Preset, seed: int, out: Path, resume: bool = False,
            stop_after_chunks: int | None = None, pushes: str = "shared") -> dict:
     """Run SERL into `out`; returns the best design. `stop_after_chunks` (tests) stops early
@@ -58,12 +71,8 @@ def evolve(task: str, preset: Preset, seed: int, out: Path, resume: bool = False
     run_config = {"task": task, "preset": preset.name, "seed": seed, "pushes": pushes,
                   "preset_values": preset.to_dict(), "train_cfg": train_cfg, "ga": ga.cfg.to_dict()}
     config_path = out / "run_config.json"
-    if resume and config_path.exists():  # a resumed run must be the run it continues
-        before = json.loads(config_path.read_text())
-        for key in ("task", "preset", "seed", "pushes"):
-            if before.get(key, "shared" if key == "pushes" else None) != run_config[key]:
-                raise ValueError(f"--resume with {key}={run_config[key]!r}, but {out} was started with "
-                                 f"{key}={before.get(key)!r}")
+    if resume and config_path.exists():
+        _check_resumable(json.loads(config_path.read_text()), run_config, out)
     config_path.write_text(json.dumps(run_config, indent=2))
 
     designs = ga.initial_population()

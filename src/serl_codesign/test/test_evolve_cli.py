@@ -105,6 +105,26 @@ def test_evaluate_writes_metrics(uninterrupted: Path):
     assert m["froude"] >= 0 and m["env_steps"] > 0
 
 
+def test_resume_with_more_evolutions_extends_the_run(uninterrupted: Path, tmp_path: Path):
+    """A finished 3-evolution run resumed with --evolutions 4 equals a run started with 4."""
+    import shutil
+
+    extended = tmp_path / "extended"
+    shutil.copytree(uninterrupted, extended)
+    p = _serl("evolve", "--task", "locomotion", "--preset", "smoke", "--seed", "0", "--out", str(extended),
+              "--resume", "--evolutions", "4")
+    _, stderr = p.communicate(timeout=600)
+    assert p.returncode == 0, stderr
+    p = _serl("evolve", "--task", "locomotion", "--preset", "smoke", "--seed", "0", "--out", str(tmp_path / "four"),
+              "--evolutions", "4")
+    _, stderr = p.communicate(timeout=600)
+    assert p.returncode == 0, stderr
+    rows = _history(extended)
+    assert len(rows) == 6 and rows[:5] == _history(uninterrupted)
+    assert rows == _history(tmp_path / "four")
+    assert json.loads((extended / "run_config.json").read_text())["preset_values"]["num_evolutions"] == 4
+
+
 def test_resume_refuses_other_settings(tmp_path: Path):
     """--resume continues the run it names: other pushes than it was started with are refused."""
     out = tmp_path / "run"
