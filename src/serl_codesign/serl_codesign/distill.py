@@ -17,7 +17,7 @@ from rsl_rl.runners import DistillationRunner
 from torch import nn
 
 from serl_codesign.env import PRIVILEGED_VEL_DIM, SerlEnv
-from serl_codesign.evaluate import rollout
+from serl_codesign.evaluate import rollout_at
 from serl_codesign.evolve import peak_rss_mb
 from serl_codesign.training import learn_with_progress, load_run_config, make_env, preset_of
 
@@ -133,9 +133,7 @@ class TeacherOnEstimate:
 
 def student_stats(env: SerlEnv, policy, speed: float, seed: int) -> dict:
     """Tracking error and falls at one commanded speed; estimator RMSE when available."""
-    env.seed(seed)
-    env.fix_command(np.array([speed, 0.0, 0.0]))
-    st = rollout(env, policy, env.max_episode_length)
+    st = rollout_at(env, policy, (speed, 0.0, 0.0), env.max_episode_length, seed)
     up = ~st.fell
     return {"tracking_error_mps": float(st.vel_error[up].mean()) if up.any() else None,
             "fall_rate": float(st.fell.mean()), "velocity_rmse_mps": st.velocity_rmse}

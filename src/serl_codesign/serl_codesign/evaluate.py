@@ -81,6 +81,14 @@ def rollout(env: SerlEnv, policy, steps: int, settle_steps: int = 50) -> Rollout
                         reward_with_resets=env.reward_sum.copy(), velocity_rmse=rmse)
 
 
+def rollout_at(env: SerlEnv, policy, command, steps: int, seed: int) -> RolloutStats:
+    """`rollout` with every random stream re-seeded and the command held at `command`
+    (vx, vy, yaw rate), or the task's own command stream when it is None."""
+    env.seed(seed)
+    env.fix_command(None if command is None else np.asarray(command, dtype=np.float64))
+    return rollout(env, policy, steps)
+
+
 def robot_mass(env: SerlEnv) -> np.ndarray:
     return np.array([m.body_mass.sum() for m in env.engine.models])
 
@@ -103,11 +111,9 @@ def evaluate(run_dir: Path, speeds: tuple[float, ...] = (0.25, 0.5, 0.75), num_e
     mass = robot_mass(env)
     if task == "max_velocity":
         speeds = (1.0,)  # trained with the constant 'go' command only: nothing to track
-    falls, cots = [], []
+    falls = []
     for v in speeds:
-        env.seed(seed)
-        env.fix_command(np.array([v, 0.0, 0.0]))
-        st = rollout(env, policy, steps)
+        st = rollout_at(env, policy, (v, 0.0, 0.0), steps, seed)
         up = ~st.fell
         cot = st.mean_power[up] / (mass[up] * G * np.maximum(st.mean_vx[up], 1e-3))
         out["tracking"][f"{v:.2f}"] = {
@@ -115,28 +121,19 @@ def evaluate(run_dir: Path, speeds: tuple[float, ...] = (0.25, 0.5, 0.75), num_e
             "mean_vx_mps": float(np.mean(st.mean_vx[up])) if up.any() else None,
             "fall_rate": float(np.mean(st.fell)), "cot": float(np.median(cot)) if up.any() else None}
         falls.append(np.mean(st.fell))
-        if up.any():
-            cots.append(float(np.median(cot)))
     at = out["tracking"].get("0.50", next(iter(out["tracking"].values())))
     out["tracking_error_mps"] = at["tracking_error_mps"] if task != "max_velocity" else None
     out["fall_rate"] = float(np.mean(falls))
     out["cot"] = at["cot"]
-    # Maximum flat-ground velocity: the 'go' command of max_velocity, or the fastest
-    # tracked command; Froude number v^2 / (g l) with l the leg length (thigh + shin).
-    env.seed(seed)
-    env.fix_command(np.array([1.0 if task == "max_velocity" else max(speeds), 0.0, 0.0]))
-    st = rollout(env, policy, steps)
-    vmax = float(np.mean(st.mean_vx[~st.fell])) if (~st.fell).any() else 0.0
+    # Maximum flat-ground velocity: the 'go' command of max_velocity, or the fastest tracked
+    # command (the rollout above, same seed and command); Froude number v^2 / (g l) with l the
+    # leg length (thigh + shin).
+    vmax = out["tracking"][f"{max(speeds):.2f}"]["mean_vx_mps"] or 0.0
     out["max_velocity_mps"] = vmax
     if task != "max_velocity":  # off the forward axis, and the task's own random command stream
-        out["fall_rate_by_command"] = {}
-        for name, cmd in OTHER_COMMANDS.items():
-            env.seed(seed)
-            env.fix_command(np.array(cmd))
-            out["fall_rate_by_command"][name] = float(np.mean(rollout(env, policy, steps).fell))
-        env.seed(seed)
-        env.fix_command(None)
-        out["fall_rate_task_commands"] = float(np.mean(rollout(env, policy, steps).fell))
+        out["fall_rate_by_command"] = {name: float(np.mean(rollout_at(env, policy, cmd, steps, seed).fell))
+                                       for name, cmd in OTHER_COMMANDS.items()}
+        out["fall_rate_task_commands"] = float(np.mean(rollout_at(env, policy, None, steps, seed).fell))
     out["froude"] = vmax**2 / (G * (design[0] + design[1]))
     for k in ("wall_time_s", "env_steps", "peak_rss_mb"):
         out[k] = best.get(k)

@@ -31,15 +31,15 @@ def quadratic_optimum(values: np.ndarray, grid: np.ndarray) -> tuple[int, int, n
 ACCOUNTINGS = ("fitness", "episode")
 
 
-def optimum_interval(values: np.ndarray, grid: np.ndarray, n_boot: int = 1000, seed: int = 0) -> dict:
-    """5-95 % interval of the fitted optimum, by resampling the residuals about the surface:
-    how far the cell noise alone can move it."""
-    _, _, fit = quadratic_optimum(values, grid)
-    res = (grid - fit).ravel()
+def optimum_interval(values: np.ndarray, fit: np.ndarray, residuals: np.ndarray, n_boot: int = 1000,
+                     seed: int = 0) -> dict:
+    """5-95 % interval of the fitted optimum, by resampling the residuals about the fitted
+    surface `fit`: how far the cell noise alone can move it."""
     rng = np.random.default_rng(seed)
-    opt = np.array([quadratic_optimum(values, fit + rng.choice(res, size=grid.shape))[:2] for _ in range(n_boot)])
-    q = lambda k: [float(values[int(x)]) for x in np.percentile(opt[:, k], [5, 95], method="nearest")]  # noqa: E731
-    return {"thigh_m": q(0), "shin_m": q(1)}
+    res = residuals.ravel()
+    opt = np.array([quadratic_optimum(values, fit + rng.choice(res, size=fit.shape))[:2] for _ in range(n_boot)])
+    lo_hi = np.percentile(opt, [5, 95], axis=0, method="nearest").astype(int)  # rows: 5 %, 95 %; cols: thigh, shin
+    return {"thigh_m": values[lo_hi[:, 0]].tolist(), "shin_m": values[lo_hi[:, 1]].tolist()}
 
 
 def summarize(values: np.ndarray, grid: np.ndarray, ga: tuple[float, float] | None) -> dict:
@@ -51,7 +51,7 @@ def summarize(values: np.ndarray, grid: np.ndarray, ga: tuple[float, float] | No
         "grid_optimum": {"thigh_m": float(values[i]), "shin_m": float(values[j]), "reward_fit": float(fit[i, j]),
                          "method": "argmax of a least-squares quadratic surface over the grid",
                          "residual_std": float((grid - fit).std()),
-                         "interval_5_95": optimum_interval(values, grid)},
+                         "interval_5_95": optimum_interval(values, fit, grid - fit)},
         "raw_argmax": {"thigh_m": float(values[ri]), "shin_m": float(values[rj]), "reward": float(grid[ri, rj])},
     }
     if ga is not None:
@@ -84,7 +84,7 @@ def sweep(run_dir: Path, retrain: bool = False, replicas: int = 16, episode_s: f
     steps = int(round(episode_s / 0.02))
     per_design = {k: np.zeros(len(designs)) for k in ("fitness", "episode", "fall_rate")}
 
-    def record(k: slice | int, st, n: int) -> None:
+    def record(k: slice, st, n: int) -> None:
         per_design["fitness"][k] = st.reward_with_resets.reshape(n, -1).mean(axis=1)
         per_design["episode"][k] = st.reward.reshape(n, -1).mean(axis=1)
         per_design["fall_rate"][k] = st.fell.reshape(n, -1).mean(axis=1)
