@@ -7,6 +7,7 @@
   <maintainer email="dev@wow-orin.org">Wow Orin developers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>wow_orin_runtime</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>wow_orin_sim</exec_depend>

@@ -14,7 +14,7 @@ setup(
     zip_safe=True,
     entry_points={
         "console_scripts": [
-            "policy_node = wow_orin_policy.policy_node:main",
+            "policy_node = wow_orin_policy.entry:policy_node",
         ],
     },
 )

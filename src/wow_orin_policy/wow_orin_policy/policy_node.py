@@ -23,7 +23,6 @@ control tick, so each step sees exactly the state the command answers.
 from __future__ import annotations
 
 import math
-import signal
 import sys
 import time
 from enum import Enum
@@ -36,7 +35,6 @@ from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import Imu, JointState
@@ -47,12 +45,13 @@ from wow_orin_policy import observation as obs_lib
 from wow_orin_policy.bundle import BundleError, load_bundle
 from wow_orin_policy.estimator import VelocityFilter
 from wow_orin_policy.networks import ACTION_DIM
+from wow_orin_runtime.lifecycle import ParameterError, run_node
 
 DIAG_PERIOD_S = 0.5
+USAGE = """usage: policy_node --ros-args -p bundle:=DIR [-p name:=value ...]
 
-
-class ParameterError(ValueError):
-    """A bad node parameter: one line, exit code 2."""
+Runs a design bundle's student: /joint_states, /imu/data, /cmd_vel in; /joint_commands out.
+Parameters and their defaults are declared by the node (see the package README)."""
 
 
 class Mode(Enum):
@@ -392,27 +391,7 @@ class PolicyNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     torch.set_num_threads(1)  # batch-1 inference: threads only add latency and memory
-    # SIGINT ends the node through rclpy's own handler (ExternalShutdownException below), which
-    # chains to this no-op: Python's default handler would raise KeyboardInterrupt wherever the
-    # main thread is, even half-way through building an rclpy Task (a traceback at exit).
-    signal.signal(signal.SIGINT, lambda *_: None)
-    rclpy.init(args=args)
-    node: PolicyNode | None = None
-    code = 0
-    try:
-        node = PolicyNode()
-        rclpy.spin(node)
-    except (BundleError, ParameterError) as e:
-        print(f"policy_node: error: {e}", file=sys.stderr)
-        code = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return code
+    return run_node("policy_node", PolicyNode, args, usage=USAGE, errors=(BundleError, ParameterError))
 
 
 if __name__ == "__main__":

@@ -1,0 +1,1 @@
+"""Shared plumbing of the Wow Orin node executables (sim, policy, hardware, bag tools)."""
