@@ -6,19 +6,18 @@ from __future__ import annotations
 import contextlib
 import copy
 import dataclasses
-import json
 import os
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
-import torch
 from rsl_rl.runners import OnPolicyRunner
 from tqdm import tqdm
 
 from serl_codesign.env import EnvConfig, SerlEnv
 from serl_codesign.presets import Preset, get_preset
+from serl_codesign.runfiles import read_run_config, teacher_checkpoint
 from serl_codesign.tasks import make_task
 from serl_codesign.teacher import ppo_train_cfg
 
@@ -63,14 +62,17 @@ def train_cfg_for(preset: Preset) -> dict:
 
 def make_env(preset: Preset, task_name: str, designs: np.ndarray, seed: int, num_envs: int | None = None,
              envs_per_individual: int | None = None, randomize: bool = True,
-             pushes: str = "shared", push_interval_s: float | None = None) -> SerlEnv:
-    """`push_interval_s` overrides the task's push interval (phase 2 trains on more pushes)."""
+             pushes: str = "shared", push_interval_s: float | None = None,
+             fair_randomization: bool = False) -> SerlEnv:
+    """`push_interval_s` overrides the task's push interval (phase 2 trains on more pushes).
+    `fair_randomization`: replica k of every individual gets randomisation draw k, held until
+    the env is re-seeded (the GA's fair rule); else each robot its own, redrawn at resets."""
     from wow_orin_sim.config import RandomizationConfig
 
     r = envs_per_individual or preset.envs_per_individual
     n = num_envs or (len(designs) * r)
-    cfg = EnvConfig(num_envs=n, envs_per_individual=r, randomization=RandomizationConfig(enabled=randomize),
-                    pushes=pushes)
+    dr = RandomizationConfig(enabled=randomize, streams=r if fair_randomization else 0)
+    cfg = EnvConfig(num_envs=n, envs_per_individual=r, randomization=dr, pushes=pushes)
     task = make_task(task_name)
     if push_interval_s is not None:
         if not push_interval_s > 0:
@@ -85,17 +87,15 @@ def make_runner(env: SerlEnv, train_cfg: dict, log_dir: str | None) -> SerlRunne
 
 
 def load_run_config(run_dir: Path) -> dict:
-    path = Path(run_dir) / "run_config.json"
-    if not path.exists():
-        raise FileNotFoundError(f"{path}: not a SERL run directory (run_config.json missing)")
-    return json.loads(path.read_text())
+    """RUN/run_config.json, checked (runfiles: one line for an empty or malformed file)."""
+    return read_run_config(run_dir)
 
 
 def load_teacher(run_dir: Path, env: SerlEnv) -> SerlRunner:
     """The trained teacher of a run, bound to `env` (any designs, any number of envs)."""
     rc = load_run_config(run_dir)
     runner = make_runner(env, rc["train_cfg"], log_dir=None)
-    ckpt = torch.load(Path(run_dir) / "teacher.pt", weights_only=False, map_location="cpu")
+    ckpt = teacher_checkpoint(run_dir)  # torch.load(weights_only=True): tensors only, never code
     runner.alg.actor.load_state_dict(ckpt["actor_state_dict"])
     runner.alg.critic.load_state_dict(ckpt["critic_state_dict"])
     return runner

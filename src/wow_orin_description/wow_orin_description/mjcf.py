@@ -3,7 +3,9 @@
 Free-floating pelvis (with the knee, ankle and hip-roll motor masses), two legs of
 uniform-density tubes, the shared hip-roll motor as two roll joints tied by an equality
 constraint and driven by one actuator, position actuators (PD inside the physics step,
-force range = the joint's torque limit), IMU and joint sensors, a floor.
+force range = the joint's torque limit), the motors' torque-speed envelope as back-EMF
+damping on each actuated joint (integrated implicitly by MuJoCo, no Python per substep),
+IMU and joint sensors, a floor.
 """
 
 from __future__ import annotations
@@ -30,6 +32,10 @@ class ModelOptions:
     floor: bool = True
     floor_friction: float = 1.0
     integrator: str = "implicitfast"
+    # The A1 torque-speed envelope (robot.yaml a1.torque_speed): joint damping gets the
+    # back-EMF term torque_limit / velocity_limit on top of the passive damping, so the
+    # torque left at speed qd falls to zero at the joint's speed limit. False: clamp only.
+    motor_envelope: bool = True
 
     def __post_init__(self) -> None:
         if self.coupling not in ("parallel", "mirror"):
@@ -64,16 +70,26 @@ def _inertial(i: Inertial) -> str:
     return f'<inertial pos="{_f(*i.com)}" mass="{i.mass:.6g}" diaginertia="{_f(*i.diag)}"/>'
 
 
+def joint_damping(spec: RobotSpec, name: str, motor_envelope: bool = True) -> float:
+    """Joint damping in the model: passive, plus the motor's back-EMF on an actuated joint
+    (the coupled right hip roll has no motor of its own: passive only)."""
+    emf = 0.0
+    if motor_envelope and name in spec.joint_names:
+        emf = spec.joint(name).back_emf_damping
+    return spec.joint_damping + emf
+
+
 def _joint_xml(spec: RobotSpec, name: str, axis: tuple[float, float, float],
-               rng: tuple[float, float], armature: float) -> str:
+               rng: tuple[float, float], armature: float, motor_envelope: bool) -> str:
     return (
         f'<joint name="{name}" type="hinge" axis="{_f(*axis)}" range="{_f(*rng)}" '
-        f'armature="{armature:.6g}" damping="{spec.joint_damping:.6g}" '
+        f'armature="{armature:.6g}" damping="{joint_damping(spec, name, motor_envelope):.6g}" '
         f'frictionloss="{spec.joint_frictionloss:.6g}"/>'
     )
 
 
-def _leg(spec: RobotSpec, side: str, thigh: float, shin: float, coupling: Coupling) -> str:
+def _leg(spec: RobotSpec, side: str, thigh: float, shin: float, coupling: Coupling,
+         env: bool) -> str:
     s = SIDES[side]
     g = spec.geometry
     j = {jt.kind: jt for jt in spec.joints if jt.side == "left"}  # limits are per leg frame
@@ -86,30 +102,30 @@ def _leg(spec: RobotSpec, side: str, thigh: float, shin: float, coupling: Coupli
     half_drop = g.hip_drop / 2.0
     return f"""
     <body name="{side}_hip_roll_link" pos="0 {s * g.hip_spacing:.6g} 0">
-      {_joint_xml(spec, f"{side}_hip_roll", (s, 0, 0), roll_rng, roll.armature)}
+      {_joint_xml(spec, f"{side}_hip_roll", (s, 0, 0), roll_rng, roll.armature, env)}
       {_inertial(geometry.bracket(spec.masses.hip_roll_bracket))}
       <geom name="{side}_hip_roll_geom" class="visual" type="box" size="0.03 0.03 0.03"/>
       <body name="{side}_hip_yaw_link" pos="0 0 {-half_drop:.6g}">
         {_joint_xml(spec, f"{side}_hip_yaw", (0, 0, s), (j["hip_yaw"].lower, j["hip_yaw"].upper),
-                    j["hip_yaw"].armature)}
+                    j["hip_yaw"].armature, env)}
         {_inertial(geometry.bracket(spec.masses.hip_yaw_bracket))}
         <geom name="{side}_hip_yaw_geom" class="visual" type="cylinder" size="0.045 0.03"
               euler="1.5708 0 0"/>
         <body name="{side}_thigh_link" pos="0 0 {-half_drop:.6g}">
           {_joint_xml(spec, f"{side}_hip_pitch", (0, 1, 0),
-                      (j["hip_pitch"].lower, j["hip_pitch"].upper), j["hip_pitch"].armature)}
+                      (j["hip_pitch"].lower, j["hip_pitch"].upper), j["hip_pitch"].armature, env)}
           {_inertial(tube_t)}
           <geom name="{side}_thigh_geom" class="visual" type="capsule"
                 fromto="0 0 0 0 0 {-thigh:.6g}" size="{g.tube_radius:.6g}"/>
           <body name="{side}_shin_link" pos="0 0 {-thigh:.6g}">
             {_joint_xml(spec, f"{side}_knee", (0, 1, 0), (j["knee"].lower, j["knee"].upper),
-                        j["knee"].armature)}
+                        j["knee"].armature, env)}
             {_inertial(tube_s)}
             <geom name="{side}_shin_geom" class="visual" type="capsule"
                   fromto="0 0 0 0 0 {-shin:.6g}" size="{g.tube_radius:.6g}"/>
             <body name="{side}_foot_link" pos="0 0 {-shin:.6g}">
               {_joint_xml(spec, f"{side}_ankle", (0, 1, 0), (j["ankle"].lower, j["ankle"].upper),
-                          j["ankle"].armature)}
+                          j["ankle"].armature, env)}
               {_inertial(geometry.foot(spec))}
               <geom name="{side}_foot_geom" class="contact" type="box" pos="{_f(*fc)}"
                     size="{_f(*(x / 2 for x in g.foot_size))}"/>
@@ -203,8 +219,8 @@ def build_mjcf(thigh: float, shin: float, options: ModelOptions | None = None,
       <geom name="pelvis_geom" class="contact" type="box" pos="0 0 {g.pelvis_center_z:.6g}"
             size="{_f(*(x / 2 for x in g.pelvis_size))}" rgba="0.6 0.6 0.65 1"/>
       <site name="{spec.sensors.imu_site}" pos="{_f(*spec.sensors.imu_offset)}" size="0.01"/>
-      {_leg(spec, "left", thigh, shin, o.coupling)}
-      {_leg(spec, "right", thigh, shin, o.coupling)}
+      {_leg(spec, "left", thigh, shin, o.coupling, o.motor_envelope)}
+      {_leg(spec, "right", thigh, shin, o.coupling, o.motor_envelope)}
     </body>
   </worldbody>
   <equality>

@@ -16,6 +16,7 @@ import yaml
 
 _CONFIG = Path(__file__).with_name("robot.yaml")
 JOINT_KINDS = ("hip_roll", "hip_yaw", "hip_pitch", "knee", "ankle")
+TORQUE_SPEED_MODELS = ("linear", "clamp")
 
 
 class DesignError(ValueError):
@@ -29,6 +30,12 @@ class A1Motor:
     max_speed_rad_s: float
     rotor_inertia_kgm2: float
     mass_kg: float
+    torque_speed: str = "linear"  # TORQUE_SPEED_MODELS: the envelope at the motor output
+
+    def __post_init__(self) -> None:
+        if self.torque_speed not in TORQUE_SPEED_MODELS:
+            raise ValueError(f"robot.yaml: a1.torque_speed must be one of {TORQUE_SPEED_MODELS}, "
+                             f"got {self.torque_speed!r}")
 
 
 @dataclass(frozen=True)
@@ -47,10 +54,18 @@ class JointSpec:
     torque_limit: float  # N·m at the joint = A1 peak x ratio
     velocity_limit: float  # rad/s at the joint = A1 max speed / ratio
     armature: float  # kg·m², rotor inertia reflected through gear and transmission
+    # N·m·s/rad at the joint: the motor's back-EMF as viscous damping, torque_limit /
+    # velocity_limit under the linear envelope (0 under `clamp`), so that the torque left
+    # after it, clamp(drive) - back_emf_damping * qd, reaches zero at velocity_limit.
+    back_emf_damping: float = 0.0
 
     @property
     def side(self) -> str:
         return self.name.split("_", 1)[0]
+
+    def available_torque(self, qd: float) -> float:
+        """Largest torque the motor delivers in the direction of motion at joint speed `qd`."""
+        return max(0.0, self.torque_limit - self.back_emf_damping * abs(qd))
 
 
 @dataclass(frozen=True)
@@ -186,6 +201,7 @@ def _joint(entry: dict, a1: A1Motor, transmissions: dict[str, float]) -> JointSp
     if entry["kind"] not in JOINT_KINDS:
         raise ValueError(f"robot.yaml: joint {entry['name']}: unknown kind {entry['kind']!r}")
     ratio = float(transmissions[entry["transmission"]])
+    torque, speed = a1.peak_torque_nm * ratio, a1.max_speed_rad_s / ratio
     return JointSpec(
         name=entry["name"],
         kind=entry["kind"],
@@ -196,15 +212,16 @@ def _joint(entry: dict, a1: A1Motor, transmissions: dict[str, float]) -> JointSp
         default=float(entry["default"]),
         kp=float(entry["kp"]),
         kd=float(entry["kd"]),
-        torque_limit=a1.peak_torque_nm * ratio,
-        velocity_limit=a1.max_speed_rad_s / ratio,
+        torque_limit=torque,
+        velocity_limit=speed,
         armature=a1.rotor_inertia_kgm2 * (a1.gear_ratio * ratio) ** 2,
+        back_emf_damping=torque / speed if a1.torque_speed == "linear" else 0.0,
     )
 
 
 def robot_from_dict(raw: dict) -> RobotSpec:
     """Build the typed spec from the YAML mapping (what `load_robot` reads)."""
-    a1 = A1Motor(**{k: float(v) for k, v in raw["a1"].items()})
+    a1 = A1Motor(**{k: (str(v) if k == "torque_speed" else float(v)) for k, v in raw["a1"].items()})
     transmissions = {k: float(v) for k, v in raw["transmissions"].items()}
     joints = tuple(_joint(e, a1, transmissions) for e in raw["joints"])
     names = [j.name for j in joints]

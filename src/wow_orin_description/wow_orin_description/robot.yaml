@@ -6,6 +6,10 @@ a1:
   max_speed_rad_s: 21.0    # at the motor output
   rotor_inertia_kgm2: 0.00003   # rotor side; reflected armature = I * 9.1^2 * ratio^2
   mass_kg: 0.605
+  # Torque-speed envelope at the motor output: `linear` = a voltage-limited DC motor, the
+  # available torque falls linearly from peak_torque_nm at rest to zero at max_speed_rad_s
+  # (back-EMF as viscous damping peak / max_speed, see README); `clamp` = torque limit only.
+  torque_speed: linear
 transmissions:
   direct: 1.0
   knee_belt: 1.5

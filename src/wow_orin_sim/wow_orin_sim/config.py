@@ -13,7 +13,12 @@ def _check_range(name: str, lo_hi: tuple[float, float]) -> None:
 
 @dataclass(frozen=True)
 class RandomizationConfig:
-    """Per-robot domain randomisation ranges (uniform). `enabled=False` gives nominal models."""
+    """Per-robot domain randomisation ranges (uniform). `enabled=False` gives nominal models.
+
+    `streams` = 0: each robot its own draw, redrawn at every reset. `streams` = k >= 1: k draws
+    per seed, robot i taking number i % k and keeping it across resets until the engine is
+    re-seeded (the SERL fair rule: replica k of every individual meets the same friction,
+    mass and motors for a whole evolution chunk, as it meets the same commands and pushes)."""
 
     enabled: bool = False
     floor_friction: tuple[float, float] = (0.4, 1.25)
@@ -22,8 +27,11 @@ class RandomizationConfig:
     motor_strength: tuple[float, float] = (0.9, 1.1)  # torque-limit scale per joint
     kp_scale: tuple[float, float] = (0.9, 1.1)  # PD gain scale per joint (kp and kd)
     joint_damping_scale: tuple[float, float] = (0.8, 1.2)
+    streams: int = 0
 
     def __post_init__(self) -> None:
+        if not isinstance(self.streams, int) or self.streams < 0:
+            raise ValueError(f"randomization streams must be an int >= 0, got {self.streams!r}")
         for f in ("floor_friction", "added_base_mass_kg", "com_offset_m", "motor_strength",
                   "kp_scale", "joint_damping_scale"):
             _check_range(f, getattr(self, f))

@@ -94,6 +94,7 @@ class BatchedEngine:
         self._options = ModelOptions(timestep=self.cfg.physics_dt, coupling=self.cfg.coupling,
                                      kp=dict(self.cfg.kp), kd=dict(self.cfg.kd))
         self._base_models: dict[tuple[float, float], mujoco.MjModel] = {}
+        self._emf_dof: tuple[np.ndarray, np.ndarray] | None = None  # see _motor_dofs
         self.seed(seed)
         n, nu = self.n, self.nu
         self.designs = np.full((n, 2), np.nan)
@@ -204,7 +205,20 @@ class BatchedEngine:
             m.actuator_gainprm[:, 0] = 0.0
             m.actuator_biasprm[:, 1] = 0.0
         m.actuator_forcerange[:] = b.actuator_forcerange * self.motor_strength[i][:, None]
+        # Joint damping = passive x damping scale + back-EMF x motor strength: a stronger
+        # motor's envelope still reaches zero torque at the joint's speed limit.
+        dof, emf = self._motor_dofs(b)
         m.dof_damping[:] = b.dof_damping * self.damping_scale[i]
+        m.dof_damping[dof] = (b.dof_damping[dof] - emf) * self.damping_scale[i] + emf * self.motor_strength[i]
+
+    def _motor_dofs(self, m: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+        """Dof address of each actuated joint (table order, the same for every design) and
+        the back-EMF part of its damping in the model (the MJCF's motor envelope; 0 if off)."""
+        if self._emf_dof is None:
+            dof = np.array([m.jnt_dofadr[m.joint(j).id] for j in self.joint_names])
+            on = self._options.motor_envelope
+            self._emf_dof = (dof, np.array([j.back_emf_damping if on else 0.0 for j in self.spec.joints]))
+        return self._emf_dof
 
     def set_damping(self, ids: np.ndarray, enabled: bool) -> None:
         """Put robots `ids` into (or out of) the damped safe state: the actuators' position
@@ -226,26 +240,35 @@ class BatchedEngine:
     def _floor_id(m: mujoco.MjModel) -> int:
         return m.geom("floor").id
 
+    def _draw(self, k: int) -> dict[str, np.ndarray]:
+        """k domain-randomisation draws, every factor, from the randomisation stream."""
+        r, u = self.cfg.randomization, self._rng.uniform
+        return {"friction": u(*r.floor_friction, k), "added_mass": u(*r.added_base_mass_kg, k),
+                "com_offset": u(*r.com_offset_m, (k, 3)), "motor_strength": u(*r.motor_strength, (k, self.nu)),
+                "kp_scale": u(*r.kp_scale, (k, self.nu)), "damping_scale": u(*r.joint_damping_scale, k)}
+
     def randomize(self, ids: np.ndarray | None = None) -> None:
-        """Draw new domain-randomisation parameters for robots `ids` (no-op if disabled)."""
+        """Domain-randomisation parameters for robots `ids` (no-op if disabled): new draws
+        per robot, or with `streams` = k robot i's stream i % k, drawn once per seed."""
         r = self.cfg.randomization
         if not r.enabled:
             return
         ids = np.arange(self.n) if ids is None else np.asarray(ids)
-        k = len(ids)
-        u = self._rng.uniform
-        self.friction[ids] = u(*r.floor_friction, k)
-        self.added_mass[ids] = u(*r.added_base_mass_kg, k)
-        self.com_offset[ids] = u(*r.com_offset_m, (k, 3))
-        self.motor_strength[ids] = u(*r.motor_strength, (k, self.nu))
-        self.kp_scale[ids] = u(*r.kp_scale, (k, self.nu))
-        self.damping_scale[ids] = u(*r.joint_damping_scale, k)
+        if r.streams:
+            if self._dr_streams is None:
+                self._dr_streams = self._draw(r.streams)
+            draw = {name: v[ids % r.streams] for name, v in self._dr_streams.items()}
+        else:
+            draw = self._draw(len(ids))
+        for name, v in draw.items():
+            getattr(self, name)[ids] = v
         for i in ids:
             self._apply_randomization(int(i))
 
     def seed(self, seed: int) -> None:
         """Restart the domain-randomisation and push streams and the push clock from `seed`."""
         self._rng = np.random.default_rng([seed, 0])  # domain randomisation
+        self._dr_streams: dict[str, np.ndarray] | None = None  # shared draws (streams > 0)
         self._push_rng = np.random.default_rng([seed, 1])  # push stream
         self.step_count = 0
 
