@@ -1,0 +1,178 @@
+"""Reading a run directory's files as untrusted input, one place for every `serl` command.
+
+Checkpoints (teacher.pt, checkpoint.pt, distill/student.pt, --init-from) are read with
+`torch.load(weights_only=True)`: tensors and plain containers only, so a pickle that would
+run code is refused before anything in it runs. JSON files must hold the object the code
+expects. Every problem is one `RunFileError` line naming the file (the CLI: exit 2), raised
+before the command writes anything, and no message echoes a file's content whole.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import pickle
+import re
+import reprlib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+MAX_JSON_BYTES = 64 << 20
+# Written by `serl evolve` before checkpoints held lists only: its population as an ndarray.
+# These rebuild a numeric array and nothing else (an object array's items would still pass
+# the weights-only unpickler).
+NUMPY_ARRAY_GLOBALS = [np.ndarray, np.dtype, np._core.multiarray._reconstruct]
+
+_repr = reprlib.Repr()
+_repr.maxstring, _repr.maxother, _repr.maxlist, _repr.maxdict, _repr.maxlevel = 60, 60, 4, 4, 2
+
+
+class RunFileError(ValueError):
+    """A missing, unreadable, unsafe or malformed run file (one line naming it)."""
+
+
+def _show(v: Any) -> str:
+    try:
+        return _repr.repr(v)
+    except Exception:  # noqa: BLE001 - a message must never fail
+        return f"<{type(v).__name__}>"
+
+
+def _first_line(e: BaseException) -> str:
+    s = str(e).strip()
+    return _show(s.splitlines()[0] if s else type(e).__name__)[1:-1]
+
+
+def load_checkpoint(path: str | Path, what: str, keys: tuple[str, ...] = (), numpy_arrays: bool = False) -> dict:
+    """A torch checkpoint holding a dict with `keys`; tensors and plain containers only
+    (with `numpy_arrays`, numeric numpy arrays too)."""
+    path = Path(path)
+    if not path.is_file():
+        raise RunFileError(f"{path}: {what} missing")
+    try:
+        if numpy_arrays:
+            with torch.serialization.safe_globals(NUMPY_ARRAY_GLOBALS):
+                ck = torch.load(path, map_location="cpu", weights_only=True)
+        else:
+            ck = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as e:
+        m = re.search(r"GLOBAL (\S+)", str(e))
+        asks = f"it asks for {_show(m.group(1))[1:-1]}" if m else _first_line(e)
+        raise RunFileError(f"{path}: {what} is not a plain checkpoint (tensors and containers only; {asks}): "
+                           f"refused, nothing in it was run") from None
+    except Exception as e:  # noqa: BLE001 - truncated zip (RuntimeError), EOFError, bad magic, ...
+        raise RunFileError(f"{path}: {what} cannot be read ({type(e).__name__}: {_first_line(e)}); "
+                           f"truncated or not a torch checkpoint?") from None
+    if not isinstance(ck, dict):
+        raise RunFileError(f"{path}: {what} must hold a dict, got a {type(ck).__name__}")
+    missing = [k for k in keys if k not in ck]
+    if missing:
+        raise RunFileError(f"{path}: {what} lacks {missing[0]!r} (not a checkpoint of this kind?)")
+    for k in keys:
+        if k.endswith("state_dict") and not _is_state_dict(ck[k]):
+            raise RunFileError(f"{path}: {what}: {k!r} must map names to tensors")
+    return ck
+
+
+def _is_state_dict(d: Any) -> bool:
+    return isinstance(d, dict) and all(isinstance(k, str) and isinstance(v, torch.Tensor) for k, v in d.items())
+
+
+def teacher_checkpoint(run_dir: str | Path) -> dict:
+    """RUN/teacher.pt as rsl_rl's OnPolicyRunner wrote it."""
+    return load_checkpoint(Path(run_dir) / "teacher.pt", "teacher checkpoint",
+                           ("actor_state_dict", "critic_state_dict"))
+
+
+def student_checkpoint(path: str | Path) -> dict:
+    """A distilled student.pt (`serl distill` / `serl finetune`): state, cfg, design."""
+    path = Path(path)
+    ck = load_checkpoint(path, "student checkpoint", ("student_state_dict", "cfg", "design"))
+    d = ck["design"]
+    if not (isinstance(d, list) and len(d) == 2 and all(_finite(x) for x in d)):
+        raise RunFileError(f"{path}: student checkpoint: 'design' must be [thigh_m, shin_m], got {_show(d)}")
+    cfg = ck["cfg"]
+    if not (isinstance(cfg, dict) and isinstance(cfg.get("student"), dict)):
+        raise RunFileError(f"{path}: student checkpoint: 'cfg' must be the distillation config (with 'student')")
+    st = cfg["student"]
+    if not isinstance(st.get("estimator_memory", False), bool):
+        raise RunFileError(f"{path}: student checkpoint: cfg.student.estimator_memory must be true or false")
+    h = st.get("estimator_history", 1)
+    if isinstance(h, bool) or not isinstance(h, int) or not 1 <= h <= 64:
+        raise RunFileError(f"{path}: student checkpoint: cfg.student.estimator_history must be an integer in [1, 64]")
+    for k in ("iterations", "finetune_iterations"):
+        if k in ck and (isinstance(ck[k], bool) or not isinstance(ck[k], int) or ck[k] < 0):
+            raise RunFileError(f"{path}: student checkpoint: {k!r} must be an integer >= 0, got {_show(ck[k])}")
+    return ck
+
+
+EVOLVE_KEYS = ("alg", "learning_rate", "learning_iteration", "ga", "warm_rng", "designs", "history", "chunk",
+               "env_steps", "wall_time_s")
+
+
+def evolve_checkpoint(path: str | Path) -> dict:
+    """RUN/checkpoint.pt of `serl evolve` (for --resume)."""
+    path = Path(path)
+    ck = load_checkpoint(path, "evolve checkpoint", EVOLVE_KEYS, numpy_arrays=True)
+    if not isinstance(ck["alg"], dict) or not isinstance(ck["history"], list) or not isinstance(ck["ga"], dict):
+        raise RunFileError(f"{path}: evolve checkpoint: 'alg', 'ga' and 'history' must be a dict, a dict and a list")
+    for k in ("chunk", "env_steps", "learning_iteration"):
+        if isinstance(ck[k], bool) or not isinstance(ck[k], int) or ck[k] < 0:
+            raise RunFileError(f"{path}: evolve checkpoint: {k!r} must be an integer >= 0, got {_show(ck[k])}")
+    designs = np.asarray(ck["designs"]) if isinstance(ck["designs"], list | np.ndarray) else None
+    if designs is None or designs.ndim != 2 or designs.shape[1] != 2 or designs.dtype.kind != "f":
+        raise RunFileError(f"{path}: evolve checkpoint: 'designs' must be a list of [thigh_m, shin_m]")
+    return ck
+
+
+def read_json(path: str | Path, what: str, kind: type = dict) -> Any:
+    """A JSON file that must hold a `kind` (dict by default)."""
+    path = Path(path)
+    try:
+        size = path.stat().st_size
+        if size > MAX_JSON_BYTES:
+            raise RunFileError(f"{path}: {what}: {size} bytes is too large")
+        text = path.read_text()
+    except FileNotFoundError:
+        raise RunFileError(f"{path}: {what} missing") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise RunFileError(f"{path}: {what} cannot be read ({type(e).__name__}: {_first_line(e)})") from None
+    if not text.strip():
+        raise RunFileError(f"{path}: {what} is empty")
+    try:
+        v = json.loads(text)
+    except (ValueError, RecursionError) as e:
+        raise RunFileError(f"{path}: {what} is not valid JSON ({_first_line(e)})") from None
+    if not isinstance(v, kind):
+        raise RunFileError(f"{path}: {what} must hold a JSON {'object' if kind is dict else kind.__name__}, "
+                           f"got a {type(v).__name__}")
+    return v
+
+
+def _finite(x: Any) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def read_run_config(run_dir: str | Path) -> dict:
+    """RUN/run_config.json with the fields every command reads (task, preset, seed, train_cfg)."""
+    path = Path(run_dir) / "run_config.json"
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: not a SERL run directory (run_config.json missing)")
+    rc = read_json(path, "run config")
+    for k, t in (("task", str), ("preset", str), ("seed", int), ("train_cfg", dict)):
+        if not isinstance(rc.get(k), t) or isinstance(rc.get(k), bool):
+            raise RunFileError(f"{path}: run config: {k!r} must be a {t.__name__}, got {_show(rc.get(k))}")
+    return rc
+
+
+def read_best_design(run_dir: str | Path) -> dict:
+    """RUN/best_design.json: at least thigh_m and shin_m as finite numbers."""
+    path = Path(run_dir) / "best_design.json"
+    b = read_json(path, "best design")
+    for k in ("thigh_m", "shin_m"):
+        if not _finite(b.get(k)):
+            raise RunFileError(f"{path}: best design: {k!r} must be a finite number, got {_show(b.get(k))}")
+    return b
