@@ -18,9 +18,12 @@ fi
 # shellcheck disable=SC1091
 source .venv/bin/activate
 export COLCON_LOG_LEVEL=warning
-colcon build --symlink-install --event-handlers console_direct- summary- >/tmp/colcon_build_$$.log 2>&1 \
-  || { cat /tmp/colcon_build_$$.log; exit 1; }
-rm -f /tmp/colcon_build_$$.log
+# The build log goes to a private, unpredictable file (mktemp: mode 0600, O_EXCL), never a
+# fixed /tmp name another user could have planted; it is removed on every exit path.
+log="$(mktemp "${TMPDIR:-/tmp}/wow_orin_colcon.XXXXXXXX")"
+trap 'rm -f "$log"' EXIT
+colcon build --symlink-install --event-handlers console_direct- summary- >"$log" 2>&1 \
+  || { cat "$log"; exit 1; }
 # User-facing CLIs (names with a dash, and `serl`) go on PATH via install/bin;
 # node executables stay in install/<pkg>/lib/<pkg>/ for `ros2 run`.
 mkdir -p install/bin

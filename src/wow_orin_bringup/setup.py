@@ -18,10 +18,10 @@ setup(
     zip_safe=True,
     entry_points={
         "console_scripts": [
-            "record = wow_orin_bringup.recorder:main",
-            "replay = wow_orin_bringup.replay:main",
-            "info = wow_orin_bringup.info:main",
-            "wow-orin-demo = wow_orin_bringup.demo:main",
+            "record = wow_orin_bringup.entry:record",
+            "replay = wow_orin_bringup.entry:replay",
+            "info = wow_orin_bringup.entry:info",
+            "wow-orin-demo = wow_orin_bringup.entry:demo",
         ],
     },
 )

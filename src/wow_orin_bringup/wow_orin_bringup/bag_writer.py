@@ -5,12 +5,15 @@ buffered, so a killed process loses more than it must. Here each chunk is closed
 `chunk_bytes` or `chunk_interval_s`, whichever comes first, and written with one unbuffered
 write() straight to the kernel: a SIGKILL leaves every completed chunk (with its schemas,
 channels and message index) on disk, readable with mcap's streaming reader. metadata.yaml is
-rewritten (atomically) as chunks complete, so it always describes what is on disk.
+rewritten (atomically: a temporary file, removed again if writing it fails, then a rename)
+as chunks complete, so it always describes what is on disk.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -79,6 +82,8 @@ class BagWriter:
     def __init__(self, bag_dir: str | os.PathLike[str], compression: str = "zstd",
                  chunk_bytes: int = 1 << 20, chunk_interval_s: float = 1.0) -> None:
         self.path = Path(bag_dir)
+        if compression not in COMPRESSIONS:
+            raise ValueError(f"compression must be one of {sorted(COMPRESSIONS)}")
         if self.path.exists():
             raise FileExistsError(f"output bag {self.path} already exists")
         self.path.mkdir(parents=True)
@@ -199,6 +204,14 @@ class BagWriter:
                             "complete": "true" if self._closed else "false"},
             "ros_distro": "jazzy",
         }
-        tmp = self.path / "metadata.yaml.tmp"
-        tmp.write_text(yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False))
-        os.replace(tmp, self.path / "metadata.yaml")
+        text = yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False)
+        fd, tmp = tempfile.mkstemp(prefix=".metadata.", suffix=".yaml.tmp", dir=self.path)
+        try:
+            os.fchmod(fd, 0o644)  # mkstemp's 0600 would make metadata.yaml private
+            with os.fdopen(fd, "w") as f:
+                f.write(text)
+            os.replace(tmp, self.path / "metadata.yaml")
+        except BaseException:  # a full disk, a file-size limit, a signal: no stray .tmp file
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+            raise

@@ -11,6 +11,12 @@ the estimator's velocity RMSE (the policy node's /odom, remapped here to
 /policy_node/odom so it cannot mix with the ground truth). `--json` prints them as one
 JSON object on the last line. A PNG of commanded vs achieved velocity is always written;
 `--video` asks the sim node for an MP4.
+
+The demo's own node runs on wow_orin_runtime.lifecycle, and the two nodes run in their own
+process group: SIGINT (Ctrl-C), SIGTERM or SIGHUP reaches the demo only, which then stops
+sim_node and then policy_node (SIGINT, SIGKILL after 10 s) and exits 0 without a report.
+Numeric options must be finite and in range, the commands inside the bundle's trained
+ranges (one line, exit 2).
 """
 
 from __future__ import annotations
@@ -27,6 +33,9 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from wow_orin_runtime.argtypes import ArgumentParser, number
+from wow_orin_runtime.lifecycle import run_node, stop_event
 
 DEFAULT_BUNDLE = Path("bundles") / "wow_orin_serl"
 REPO_ROOT = Path(__file__).resolve().parents[3]  # src/wow_orin_bringup/wow_orin_bringup/demo.py
@@ -86,96 +95,76 @@ def ros_env(domain: int | None) -> dict[str, str]:
     return env
 
 
-class Recorder:
-    """An rclpy node in this process: publishes /cmd_vel on sim time, records ground truth."""
+def make_recorder(duration: float, speed: float, yaw_rate: float):
+    """The demo's node (built by run_node after rclpy.init): publishes /cmd_vel on sim time,
+    records ground truth."""
+    from geometry_msgs.msg import Twist
+    from nav_msgs.msg import Odometry
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
 
-    def __init__(self, duration: float, speed: float, yaw_rate: float) -> None:
-        import rclpy
-        from geometry_msgs.msg import Twist
-        from nav_msgs.msg import Odometry
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.node import Node
-        from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
-        from rosgraph_msgs.msg import Clock
-        from sensor_msgs.msg import JointState
+    class Recorder(Node):
+        def __init__(self) -> None:
+            super().__init__("wow_orin_demo")
+            self.duration, self.speed, self.yaw_rate = duration, speed, yaw_rate
+            self.lock = threading.Lock()
+            self.t0: float | None = None
+            self.sim_t = 0.0
+            self.odom: list[tuple] = []  # t, x, y, z, gz, vx, vy, wz
+            self.power: list[tuple[float, float]] = []
+            self.estimate: dict[int, tuple[float, float]] = {}
+            self.truth: dict[int, tuple[float, float]] = {}
+            self.cmd: list[tuple[float, float, float]] = []
+            reliable = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+            self.pub = self.create_publisher(Twist, "/cmd_vel", 10)
+            self.create_subscription(Clock, "/clock", self._on_clock, 10)
+            self.create_subscription(Odometry, "/odom", self._on_odom, reliable)
+            self.create_subscription(Odometry, "/policy_node/odom", self._on_estimate, reliable)
+            self.create_subscription(JointState, "/joint_states", self._on_js, qos_profile_sensor_data)
 
-        self.rclpy, self.Twist = rclpy, Twist
-        self.duration, self.speed, self.yaw_rate = duration, speed, yaw_rate
-        self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx)
-        self.node = n = Node("wow_orin_demo", context=self.ctx)
-        self.lock = threading.Lock()
-        self.t0: float | None = None
-        self.sim_t = 0.0
-        self.odom: list[tuple] = []  # t, x, y, z, gz, vx, vy, wz
-        self.power: list[tuple[float, float]] = []
-        self.estimate: dict[int, tuple[float, float]] = {}
-        self.truth: dict[int, tuple[float, float]] = {}
-        self.cmd: list[tuple[float, float, float]] = []
-        reliable = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
-        self.pub = n.create_publisher(Twist, "/cmd_vel", 10)
-        n.create_subscription(Clock, "/clock", self._on_clock, 10)
-        n.create_subscription(Odometry, "/odom", self._on_odom, reliable)
-        n.create_subscription(Odometry, "/policy_node/odom", self._on_estimate, reliable)
-        n.create_subscription(JointState, "/joint_states", self._on_js, qos_profile_sensor_data)
-        self.executor = SingleThreadedExecutor(context=self.ctx)
-        self.executor.add_node(n)
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
+        @staticmethod
+        def _ns(stamp) -> int:
+            return stamp.sec * 1_000_000_000 + stamp.nanosec
 
-    def _spin(self) -> None:
-        try:
-            self.executor.spin()
-        except Exception:  # noqa: BLE001 - shutdown races end the thread quietly
-            pass
-
-    @staticmethod
-    def _ns(stamp) -> int:
-        return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-    def _on_clock(self, m) -> None:
-        t = m.clock.sec + m.clock.nanosec * 1e-9
-        with self.lock:
-            if self.t0 is None:
-                self.t0 = t
-            self.sim_t = t - self.t0
-            vx, wz = profile(self.sim_t, self.duration, self.speed, self.yaw_rate)
-            self.cmd.append((self.sim_t, vx, wz))
-        tw = self.Twist()
-        tw.linear.x, tw.angular.z = vx, wz
-        self.pub.publish(tw)
-
-    def _on_odom(self, m) -> None:
-        p, q, v, w = m.pose.pose.position, m.pose.pose.orientation, m.twist.twist.linear, m.twist.twist.angular
-        gz = -(1 - 2 * (q.x * q.x + q.y * q.y))  # projected gravity z (-1 upright)
-        with self.lock:
-            if self.t0 is None:
-                return
-            t = self._ns(m.header.stamp) * 1e-9 - self.t0
-            self.odom.append((t, p.x, p.y, p.z, gz, v.x, v.y, w.z))
-            self.truth[self._ns(m.header.stamp)] = (v.x, v.y)
-
-    def _on_estimate(self, m) -> None:
-        with self.lock:
-            self.estimate[self._ns(m.header.stamp)] = (m.twist.twist.linear.x, m.twist.twist.linear.y)
-
-    def _on_js(self, m) -> None:
-        if len(m.effort) == len(m.velocity):
-            p = float(np.abs(np.asarray(m.effort) * np.asarray(m.velocity)).sum())
+        def _on_clock(self, m) -> None:
+            t = m.clock.sec + m.clock.nanosec * 1e-9
             with self.lock:
-                if self.t0 is not None:
-                    self.power.append((self._ns(m.header.stamp) * 1e-9 - self.t0, p))
+                if self.t0 is None:
+                    self.t0 = t
+                self.sim_t = t - self.t0
+                vx, wz = profile(self.sim_t, self.duration, self.speed, self.yaw_rate)
+                self.cmd.append((self.sim_t, vx, wz))
+            tw = Twist()
+            tw.linear.x, tw.angular.z = vx, wz
+            self.pub.publish(tw)
 
-    def close(self) -> None:
-        try:
-            self.executor.shutdown(timeout_sec=1.0)
-            self.node.destroy_node()
-            self.rclpy.shutdown(context=self.ctx)
-        except Exception:  # noqa: BLE001 - closing must not mask the run's result
-            pass
+        def _on_odom(self, m) -> None:
+            p, q, v, w = m.pose.pose.position, m.pose.pose.orientation, m.twist.twist.linear, m.twist.twist.angular
+            gz = -(1 - 2 * (q.x * q.x + q.y * q.y))  # projected gravity z (-1 upright)
+            with self.lock:
+                if self.t0 is None:
+                    return
+                t = self._ns(m.header.stamp) * 1e-9 - self.t0
+                self.odom.append((t, p.x, p.y, p.z, gz, v.x, v.y, w.z))
+                self.truth[self._ns(m.header.stamp)] = (v.x, v.y)
+
+        def _on_estimate(self, m) -> None:
+            with self.lock:
+                self.estimate[self._ns(m.header.stamp)] = (m.twist.twist.linear.x, m.twist.twist.linear.y)
+
+        def _on_js(self, m) -> None:
+            if len(m.effort) == len(m.velocity):
+                p = float(np.abs(np.asarray(m.effort) * np.asarray(m.velocity)).sum())
+                with self.lock:
+                    if self.t0 is not None:
+                        self.power.append((self._ns(m.header.stamp) * 1e-9 - self.t0, p))
+
+    return Recorder()
 
 
-def metrics(rec: Recorder, mass: float, settle_s: float) -> dict:
+def metrics(rec, mass: float, settle_s: float) -> dict:
     """The report from ground truth (see the module docstring for the definitions)."""
     with rec.lock:
         od = np.array(rec.odom)
@@ -204,7 +193,7 @@ def metrics(rec: Recorder, mass: float, settle_s: float) -> dict:
             "sim_time_s": float(t[-1]), "mass_kg": mass}
 
 
-def plot(rec: Recorder, path: Path) -> None:
+def plot(rec, path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -248,15 +237,13 @@ def _tail(out: str, n: int = 5) -> str:
     return " | ".join(out.strip().splitlines()[-n:])
 
 
-def run(a: argparse.Namespace) -> dict:
-    from wow_orin_policy.bundle import load_bundle
+class Interrupted(Exception):
+    """A signal arrived while the demo ran: the nodes were stopped, there is no report."""
 
-    from wow_orin_description import load_robot
 
-    bundle = load_bundle(find_bundle(a.bundle))  # one clear BundleError before anything starts
-    mass = load_robot().masses.total(bundle.thigh, bundle.shin)
-    env = ros_env(a.domain_id)
-    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+def drive(rec, a: argparse.Namespace, bundle, env: dict[str, str], stop_ev: threading.Event) -> None:
+    """Start policy_node, then sim_node, until sim time reaches the duration or a signal;
+    on every exit path stop sim_node first (the physics), then policy_node."""
     lock = f"lockstep:={'true' if a.lockstep else 'false'}"
     pol_args = [executable("wow_orin_policy", "policy_node"), "--ros-args", "-p", f"bundle:={bundle.path}",
                 "-p", "use_sim_time:=true", "-p", lock, "-r", "/odom:=/policy_node/odom"]
@@ -264,19 +251,21 @@ def run(a: argparse.Namespace) -> dict:
                 "-p", "use_sim_time:=true", "-p", lock, "-p", f"control_dt:={bundle.control_dt}"]
     if a.video:
         sim_args += ["-p", f"record_video:={Path(a.video).resolve()}"]
-    popen = {"env": env, "stdout": subprocess.PIPE, "stderr": subprocess.STDOUT, "text": True}
-    rec = Recorder(a.duration, a.speed, a.yaw_rate)
+    # Own process group: a terminal's Ctrl-C reaches the demo only, which stops them in order.
+    popen = {"env": env, "stdout": subprocess.PIPE, "stderr": subprocess.STDOUT, "text": True,
+             "process_group": 0}
     pol = sim = None
     wall0 = time.monotonic()
     try:
         pol = subprocess.Popen(pol_args, **popen)
         deadline = time.monotonic() + 60
-        while rec.node.count_publishers("/joint_commands") < 1:  # policy first: it misses no state
+        while rec.count_publishers("/joint_commands") < 1:  # policy first: it misses no state
             if pol.poll() is not None:
                 raise DemoError(f"policy_node exited ({pol.returncode}): {_tail(stop(pol))}")
             if time.monotonic() > deadline:
                 raise DemoError("policy_node did not come up within 60 s")
-            time.sleep(0.05)
+            if stop_ev.wait(0.05):
+                raise Interrupted
         sim = subprocess.Popen(sim_args, **popen)
         deadline = time.monotonic() + max(120.0, 20.0 * a.duration)
         while True:
@@ -289,26 +278,71 @@ def run(a: argparse.Namespace) -> dict:
                     raise DemoError(f"{name} exited ({p.returncode}): {_tail(stop(p))}")
             if time.monotonic() > deadline:
                 raise DemoError(f"sim time did not reach {a.duration} s within {deadline - wall0:.0f} s wall")
-            time.sleep(0.05)
+            if stop_ev.wait(0.05):
+                raise Interrupted
     finally:
-        out_sim, out_pol = stop(sim), stop(pol)  # always: SIGINT, then SIGKILL
-        rec.close()
+        out_sim, out_pol = stop(sim), stop(pol)  # always, in this order: SIGINT, then SIGKILL
     if "Traceback" in out_pol + out_sim:
         raise DemoError(f"a node crashed: {_tail(out_pol + out_sim, 8)}")
+
+
+def check_commands(a: argparse.Namespace, bundle) -> None:
+    """The commanded speed and turn rate must lie in the bundle's trained ranges (the policy
+    node would clip them, and the report would measure a command that was never given)."""
+    for name, key, value in (("--speed", "vx", a.speed), ("--yaw-rate", "yaw_rate", a.yaw_rate)):
+        if key in bundle.commands:
+            lo, hi = bundle.commands[key]
+            if not lo <= value <= hi:
+                raise DemoError(f"{name} {value:g} is outside the bundle's trained {key} range "
+                                f"[{lo:g}, {hi:g}]")
+
+
+def run(a: argparse.Namespace) -> tuple[int, dict | None]:
+    """(exit code, report); no report when a signal stopped the demo or a node failed (the
+    one-line error is printed by run_node)."""
+    from wow_orin_description import load_robot
+    from wow_orin_policy.bundle import BundleError, load_bundle
+
+    bundle = load_bundle(find_bundle(a.bundle))  # one clear BundleError before anything starts
+    check_commands(a, bundle)
+    mass = load_robot().masses.total(bundle.thigh, bundle.shin)
+    env = ros_env(a.domain_id)
+    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+    holder: dict = {}
+    wall0 = time.monotonic()
+
+    def make_node():
+        holder["rec"] = make_recorder(a.duration, a.speed, a.yaw_rate)
+        return holder["rec"]
+
+    def work(rec, stop_ev: threading.Event) -> None:
+        try:
+            drive(rec, a, bundle, env, stop_ev)
+            holder["done"] = True
+        except Interrupted:
+            pass
+
+    code = run_node("wow-orin-demo", make_node, [], work=work, errors=(DemoError, BundleError))
+    if code or not holder.get("done"):
+        return code, None
+    rec = holder["rec"]
     report = metrics(rec, mass, settle_s=min(1.5, 0.1 * a.duration))
     plot(rec, Path(a.plot))
     report.update({"duration_s": a.duration, "lockstep": a.lockstep, "bundle": str(bundle.path),
                    "design": [bundle.thigh, bundle.shin], "plot": str(a.plot),
                    "video": str(a.video) if a.video else None, "wall_s": time.monotonic() - wall0})
-    return report
+    return 0, report
 
 
 def parse(argv: list[str] | None) -> argparse.Namespace:
-    ap = argparse.ArgumentParser(prog="wow-orin-demo", description=__doc__.splitlines()[0])
+    ap = ArgumentParser(prog="wow-orin-demo", description=__doc__.splitlines()[0])
     ap.add_argument("--bundle", help=f"design bundle (default {DEFAULT_BUNDLE})")
-    ap.add_argument("--duration", type=float, default=20.0, help="sim seconds (default 20)")
-    ap.add_argument("--speed", type=float, default=0.4, help="forward command, m/s (default 0.4)")
-    ap.add_argument("--yaw-rate", type=float, default=0.3, help="turn command, rad/s (default 0.3)")
+    ap.add_argument("--duration", type=number(float, 0, 3600, lo_open=True), default=20.0,
+                    help="sim seconds (default 20)")
+    ap.add_argument("--speed", type=number(float, -3.0, 3.0), default=0.4,
+                    help="forward command, m/s (default 0.4; inside the bundle's trained range)")
+    ap.add_argument("--yaw-rate", type=number(float, -5.0, 5.0), default=0.3,
+                    help="turn command, rad/s (default 0.3; inside the bundle's trained range)")
     # Lockstep by default: deterministic sim2sim whatever the machine's load; --realtime
     # paces the sim at 1x wall time (on a loaded 2-core machine DDS hiccups can trip the
     # policy's stale-sensor guard).
@@ -319,24 +353,27 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--json", action="store_true", help="print the report as JSON on the last line")
     ap.add_argument("--plot", default="wow_orin_demo_velocity.png", help="PNG of commanded vs achieved velocity")
     ap.add_argument("--video", help="MP4 path (sim_node record_video)")
-    ap.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: one of this process's own)")
-    a = ap.parse_args(argv)
-    if not (a.duration > 0 and math.isfinite(a.duration)):
-        ap.error("--duration must be > 0")
-    return a
+    ap.add_argument("--domain-id", type=number(int, 0, 232),
+                    help="ROS_DOMAIN_ID (default: one of this process's own)")
+    return ap.parse_args(argv)
 
 
 def main(argv: list[str] | None = None) -> int:
-    a = parse(argv)
+    a = parse(argv)  # --help and bad values end here, before anything starts
+    stop_ev = stop_event()
+    signal.signal(signal.SIGHUP, lambda _s, _f: stop_ev.set())  # a closed terminal, too
     from wow_orin_policy.bundle import BundleError
 
     try:
-        report = run(a)
+        code, report = run(a)
     except (DemoError, BundleError) as e:
         print(f"wow-orin-demo: error: {e}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        return 130
+    if code:
+        return code
+    if report is None:
+        print("wow-orin-demo: interrupted: sim_node and policy_node stopped, no report", file=sys.stderr)
+        return 0
     if a.json:
         print(json.dumps(report))
     else:

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-import argparse
 import struct
 import sys
 import time
 
 from mcap.exceptions import McapError
+
+from wow_orin_runtime.argtypes import ArgumentParser
 
 from .bag_reader import Bag, BagError, BagInfo
 
@@ -22,8 +23,18 @@ def _size(n: float) -> str:
 
 def _stamp(ns: int) -> str:
     sec, frac = divmod(ns, 1_000_000_000)
-    return f"{time.strftime('%b %d %Y %H:%M:%S', time.localtime(sec))}.{frac:09d} " \
-           f"({sec}.{frac:09d})"
+    try:
+        date = time.strftime('%b %d %Y %H:%M:%S', time.localtime(sec))
+    except (OverflowError, OSError, ValueError):  # a broken bag's time far outside the calendar
+        date = "(out of range)"
+    return f"{date}.{frac:09d} ({sec}.{frac:09d})"
+
+
+def _clean(text: str) -> str:
+    """A name from the bag, safe to print: control characters escaped (no terminal escape
+    sequences from a hostile file), at most 200 characters."""
+    text = text if text.isprintable() else text.encode("unicode_escape").decode("ascii")
+    return text if len(text) <= 200 else text[:197] + "..."
 
 
 def format_info(info: BagInfo) -> str:
@@ -32,10 +43,10 @@ def format_info(info: BagInfo) -> str:
     pad = " " * 19
     lines = [
         "",
-        f"Files:             {(chr(10) + pad).join(f.name for f in info.files)}",
+        f"Files:             {(chr(10) + pad).join(_clean(f.name) for f in info.files)}",
         f"Bag size:          {_size(info.size)}",
         f"Storage id:        {info.storage_id}",
-        f"ROS Distro:        {info.ros_distro or 'unknown'}",
+        f"ROS Distro:        {_clean(info.ros_distro) or 'unknown'}",
         f"Duration:          {dur_s}.{dur_ns:09d}s",
         f"Start:             {_stamp(info.start_ns)}",
         f"End:               {_stamp(info.end_ns)}",
@@ -46,15 +57,15 @@ def format_info(info: BagInfo) -> str:
     topics = sorted(info.topics.values(), key=lambda t: t.name)
     for i, t in enumerate(topics):
         head = "Topic information: " if i == 0 else pad
-        lines.append(f"{head}Topic: {t.name} | Type: {t.type} | Count: {t.count} | "
-                     f"Serialization Format: {t.serialization_format}")
+        lines.append(f"{head}Topic: {_clean(t.name)} | Type: {_clean(t.type)} | "
+                     f"Count: {t.count} | Serialization Format: {_clean(t.serialization_format)}")
     if not topics:
         lines.append("Topic information: ")
     return "\n".join(lines) + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="info", description=__doc__.splitlines()[0])
+    p = ArgumentParser(prog="info", description=__doc__.splitlines()[0])
     p.add_argument("bag", help="bag directory, or a .mcap/.db3 file")
     p.add_argument("--recover", action="store_true",
                    help="read the completed chunks of a truncated (killed) recording")

@@ -13,6 +13,8 @@ import sys
 from functools import lru_cache
 from pathlib import Path
 
+from wow_orin_runtime.argtypes import short
+
 SEPARATOR = "=" * 80
 PRIMITIVES = frozenset({
     "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
@@ -26,14 +28,22 @@ class MsgDefError(LookupError):
     """A message definition could not be found or parsed."""
 
 
-def split_type(type_name: str) -> tuple[str, str]:
-    """`sensor_msgs/msg/JointState` or `sensor_msgs/JointState` -> ("sensor_msgs", "JointState")."""
-    parts = type_name.strip("/").split("/")
+# ROS 2 interface names (rosidl): a package is lowercase snake_case, a message CamelCase.
+PACKAGE_RE = re.compile(r"[a-z][a-z0-9_]{0,99}")
+MESSAGE_RE = re.compile(r"[A-Z][A-Za-z0-9_]{0,99}")
+
+
+def split_type(type_name: object) -> tuple[str, str]:
+    """`sensor_msgs/msg/JointState` (or `sensor_msgs/JointState` inside a .msg file) ->
+    ("sensor_msgs", "JointState"); anything else is refused, so that a name from a bag or the
+    graph can neither walk the filesystem (`../`) nor name an arbitrary Python module."""
+    parts = type_name.split("/") if isinstance(type_name, str) else []
     if len(parts) == 3 and parts[1] == "msg":
-        return parts[0], parts[2]
-    if len(parts) == 2:
-        return parts[0], parts[1]
-    raise MsgDefError(f"not a ROS 2 message type name: {type_name!r}")
+        parts = [parts[0], parts[2]]
+    if len(parts) != 2 or not PACKAGE_RE.fullmatch(parts[0]) or \
+            not MESSAGE_RE.fullmatch(parts[1]):
+        raise MsgDefError(f"not a ROS 2 message type name (pkg/msg/Name): {short(type_name)}")
+    return parts[0], parts[1]
 
 
 def _share_dirs() -> list[Path]:
@@ -55,8 +65,8 @@ def find_msg_file(package: str, name: str) -> Path:
         path = share / package / "msg" / f"{name}.msg"
         if path.is_file():
             return path
-    raise MsgDefError(f"no definition for {package}/msg/{name} (looked for {name}.msg in "
-                      f"{', '.join(str(s / package / 'msg') for s in _share_dirs())})")
+    raise MsgDefError(f"no definition for {package}/msg/{name}: no installed package has "
+                      f"share/{package}/msg/{name}.msg (AMENT_PREFIX_PATH and {sys.prefix})")
 
 
 def field_types(text: str, package: str) -> list[str]:
@@ -106,12 +116,34 @@ def message_definition(type_name: str) -> str:
 
 
 def import_message_class(type_name: str) -> type:
-    """Python class of a message type by name (no rosidl_runtime_py on PyPI)."""
+    """Python class of a message type by name (no rosidl_runtime_py on PyPI).
+
+    Only an installed ROS interface package is imported: the name must pass `split_type`,
+    the package must install `share/<pkg>/msg/<Name>.msg`, must not be a standard-library
+    module, and its Python package must have a `msg` subpackage, all checked before the
+    import, because importing `<pkg>.msg` first runs `<pkg>/__init__.py` (`this/msg/X`
+    would import the module `this`)."""
     import importlib
+    import importlib.util
 
     package, name = split_type(type_name)
+    full = f"{package}/msg/{name}"
+    if package in sys.stdlib_module_names:
+        raise MsgDefError(f"{full} is not a ROS message type: {package} is a Python module")
+    find_msg_file(package, name)
+    try:
+        spec = importlib.util.find_spec(package)
+    except (ImportError, ValueError):
+        spec = None
+    locations = list(spec.submodule_search_locations or []) if spec is not None else []
+    if not any((Path(d) / "msg" / "__init__.py").is_file() for d in locations):
+        raise MsgDefError(f"message type {full} is not installed (no Python package "
+                          f"{package}.msg)")
     try:
         module = importlib.import_module(f"{package}.msg")
-        return getattr(module, name)
+        cls = getattr(module, name)
     except (ImportError, AttributeError) as exc:
-        raise MsgDefError(f"message type {package}/msg/{name} is not installed") from exc
+        raise MsgDefError(f"message type {full} is not installed") from exc
+    if not isinstance(cls, type) or not hasattr(cls, "get_fields_and_field_types"):
+        raise MsgDefError(f"{full} is not a ROS message class")
+    return cls

@@ -42,12 +42,16 @@ def qos_to_dict(qos: QoSProfile) -> dict[str, Any]:
 
 
 def _policy(enum: type, value: Any, default: Any) -> Any:
+    """A policy from a recorded name or number; anything else (from an untrusted bag) is the
+    default, and is never formatted (a YAML alias bomb would expand)."""
     try:
-        if isinstance(value, int):
+        if isinstance(value, int) and not isinstance(value, bool):
             return enum(value)
-        return enum[str(value).upper()]
+        if isinstance(value, str) and len(value) < 64:
+            return enum[value.upper()]
     except (KeyError, ValueError):
-        return default
+        pass
+    return default
 
 
 def subscription_qos(offered: list[QoSProfile], depth: int) -> QoSProfile:

@@ -4,7 +4,9 @@ Why not rclpy's executor: one Python callback per message tops out far below the
 rates we record. Subscriptions here are raw (CDR bytes, never deserialized) and are drained
 in a loop over a wait set: each wake-up takes every queued message with the C-level take,
 and hands the batch to a writer thread that builds and compresses MCAP chunks (zstd/lz4
-release the GIL, so DDS keeps being drained meanwhile).
+release the GIL, so DDS keeps being drained meanwhile). The process runs on
+wow_orin_runtime.lifecycle: SIGINT or SIGTERM at any moment ends the recording, writes the
+last chunk and the summary, and exits 0, so the bag is complete.
 """
 
 from __future__ import annotations
@@ -12,7 +14,6 @@ from __future__ import annotations
 import argparse
 import queue
 import re
-import signal
 import sys
 import threading
 import time
@@ -20,18 +21,35 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import rclpy
+from rclpy.callback_groups import CallbackGroup
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 
+from wow_orin_runtime.argtypes import ArgumentParser, number, short
+from wow_orin_runtime.lifecycle import run_node, stop_event
+
+from .bag_reader import MAX_CHUNK_BYTES
 from .bag_writer import COMPRESSIONS, BagWriter
 from .msgdefs import MsgDefError, import_message_class, message_definition
 from .qos import qos_to_dict, subscription_qos
 from .rosargs import split_ros_args
 
 _MAX_BATCH = 4096  # per subscription per wake-up, so one flooding topic cannot starve others
+
+
+class _DrainedHere(CallbackGroup):
+    """The recorder's subscriptions: drained by its own wait-set loop, so the executor that
+    run_node spins for the node (parameter services) must never take their messages."""
+
+    def can_execute(self, entity: Any) -> bool:
+        return False
+
+    def beginning_execution(self, entity: Any) -> bool:
+        return False
+
+    def ending_execution(self, entity: Any) -> None:
+        pass
 
 
 @dataclass
@@ -103,7 +121,8 @@ class Recorder:
         self.depth = depth
         self.subs: dict[str, _Sub] = {}
         self.writer = _WriterThread(bag)
-        self.stop = threading.Event()
+        self.stop = stop_event()
+        self._group = _DrainedHere()
         self.warned: set[str] = set()
         self._wait_set: Any = None
         self.elapsed = 0.0
@@ -154,7 +173,7 @@ class Recorder:
                 entry.lost_events = int(event.total_count)
 
         sub = self.node.create_subscription(
-            msg_type, name, lambda _m: None, qos, raw=True,
+            msg_type, name, lambda _m: None, qos, raw=True, callback_group=self._group,
             event_callbacks=SubscriptionEventCallbacks(message_lost=on_lost))
         entry = _Sub(name, type_name, sub, msg_type, len(infos))
         self.subs[name] = entry
@@ -216,16 +235,33 @@ class Recorder:
 
     def run(self, status_interval: float, discovery_interval: float,
             max_duration: float | None) -> None:
+        """Record until the stop event (a signal), `max_duration` or a writer error; on every
+        exit path the writer thread writes what was taken and closes the bag."""
         self.writer.start()
+        t0 = time.monotonic()
+        try:
+            self._loop(t0, status_interval, discovery_interval, max_duration)
+            # Whatever arrived before the stop request is recorded too (bounded: a topic
+            # that keeps flooding must not hold the shutdown).
+            deadline = time.monotonic() + 1.0
+            while self.subs and self.drain(list(self.subs.values())) and \
+                    time.monotonic() < deadline:
+                pass
+        finally:
+            self.writer.queue.put(("stop",))
+            self.writer.join()
+            self.elapsed = time.monotonic() - t0
+
+    def _loop(self, t0: float, status_interval: float, discovery_interval: float,
+              max_duration: float | None) -> None:
         self.discover()
         self._build_wait_set()
-        t0 = time.monotonic()
         next_discovery = t0 + discovery_interval
         next_status = t0 + status_interval
         last_count, last_t = 0, t0
         while not self.stop.is_set():
             if not self.subs:
-                time.sleep(0.05)
+                self.stop.wait(0.05)
             else:
                 self.spin_once(0.05)
             now = time.monotonic()
@@ -245,12 +281,6 @@ class Recorder:
                 break
             if max_duration is not None and now - t0 >= max_duration:
                 break
-        if self.subs:  # whatever arrived before the stop request is recorded too
-            while self.drain(list(self.subs.values())):
-                pass
-        self.writer.queue.put(("stop",))
-        self.writer.join()
-        self.elapsed = time.monotonic() - t0
 
     @property
     def received(self) -> int:
@@ -276,26 +306,42 @@ def status(text: str) -> None:
     sys.stderr.flush()
 
 
-def parse_args(argv: list[str]) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="record", description=__doc__.splitlines()[0])
+def _regex(text: str) -> re.Pattern[str]:
+    try:
+        return re.compile(text)
+    except (re.error, RecursionError, OverflowError) as exc:
+        raise argparse.ArgumentTypeError(f"not a valid regular expression {short(text)}: "
+                                         f"{str(exc)[:80]}") from None
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = ArgumentParser(prog="record", description=__doc__.splitlines()[0])
     p.add_argument("topics", nargs="*", help="topics to record")
     p.add_argument("-o", "--output", help="bag directory to create (default rosbag2_<time>)")
     p.add_argument("-a", "--all", action="store_true",
                    help="record every topic, including ones that appear later")
-    p.add_argument("-x", "--exclude", help="regex of topics not to record (with --all)")
+    p.add_argument("-x", "--exclude", type=_regex,
+                   help="regex of topics not to record (with --all)")
     p.add_argument("--compression", choices=sorted(COMPRESSIONS), default="zstd",
                    help="MCAP chunk compression (default zstd)")
-    p.add_argument("--chunk-size", type=int, default=1 << 20,
+    p.add_argument("--chunk-size", type=number(int, 1, MAX_CHUNK_BYTES // 4), default=1 << 20,
                    help="uncompressed bytes per MCAP chunk (default 1 MiB)")
-    p.add_argument("--chunk-interval", type=float, default=1.0,
+    p.add_argument("--chunk-interval", type=number(float, 0, 3600, lo_open=True), default=1.0,
                    help="close a chunk after this many seconds, bounding what a crash loses")
-    p.add_argument("--qos-depth", type=int, default=10000,
+    p.add_argument("--qos-depth", type=number(int, 1, 1_000_000), default=10000,
                    help="subscription queue depth (keep-last), absorbs bursts (default 10000)")
-    p.add_argument("--status-interval", type=float, default=1.0,
+    p.add_argument("--status-interval", type=number(float, 0, 3600), default=1.0,
                    help="seconds between status lines, 0 for none")
-    p.add_argument("--discovery-interval", type=float, default=0.2,
+    p.add_argument("--discovery-interval", type=number(float, 0.01, 60), default=0.2,
                    help="seconds between topic discovery polls")
-    p.add_argument("--max-duration", type=float, help="stop after this many seconds")
+    p.add_argument("--max-duration", type=number(float, 0, lo_open=True),
+                   help="stop after this many seconds")
+    return p
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    """Our arguments; a bad one is one line and exit 2, before anything starts."""
+    p = _parser()
     args = p.parse_args(argv)
     if not args.topics and not args.all:
         p.error("give topics to record or --all")
@@ -305,30 +351,33 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv if argv is None else argv
     ours, ros_argv = split_ros_args(argv)
-    args = parse_args(ours)
+    args = parse_args(ours)  # --help prints and exits 0 here, before any bag or node exists
     out = Path(args.output or time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S"))
     try:
         bag = BagWriter(out, compression=args.compression, chunk_bytes=args.chunk_size,
                         chunk_interval_s=args.chunk_interval)
-    except (OSError, ImportError) as exc:
+    except (OSError, ValueError) as exc:
         print(f"record: error: cannot create bag {out}: {exc}", file=sys.stderr)
-        return 1
-    rclpy.init(args=ros_argv, signal_handler_options=SignalHandlerOptions.NO)
-    node = Node("wow_orin_recorder")
-    exclude = re.compile(args.exclude) if args.exclude else None
-    rec = Recorder(node, bag, args.topics, args.all, exclude, args.qos_depth)
+        return 2
+    rec: Recorder | None = None
 
-    def request_stop(signum: int, _frame: Any) -> None:
-        rec.stop.set()
+    def make_node() -> Node:
+        nonlocal rec
+        node = Node("wow_orin_recorder")
+        rec = Recorder(node, bag, args.topics, args.all, args.exclude, args.qos_depth)
+        return node
 
-    signal.signal(signal.SIGINT, request_stop)
-    signal.signal(signal.SIGTERM, request_stop)
-    log(f"recording to {out}/{bag.file_name}")
-    try:
+    def work(_node: Node, _stop: threading.Event) -> None:
+        log(f"recording to {out}/{bag.file_name}")
         rec.run(args.status_interval, args.discovery_interval, args.max_duration)
+
+    try:
+        code = run_node("record", make_node, ros_argv, usage=_parser().format_help(), work=work)
     finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        if rec is None or rec.writer.ident is None:
+            bag.close()  # stopped before recording began: still a complete (empty) bag
+    if code or rec is None or rec.writer.ident is None:
+        return code
     if _status_tty:
         sys.stderr.write("\n")
     if rec.writer.error is not None:

@@ -2,7 +2,9 @@
 
 Messages are published as the recorded CDR bytes (never deserialized), on a schedule taken
 from their log times: `--rate` scales it, `--start`/`--duration` cut a window, `--loop`
-repeats. `--clock` publishes the bag time on /clock for nodes with use_sim_time.
+repeats. `--clock` publishes the bag time on /clock for nodes with use_sim_time. Timing
+arguments must be finite and in range (one line, exit 2). The process runs on
+wow_orin_runtime.lifecycle: SIGINT or SIGTERM stops playback and exits 0.
 """
 
 from __future__ import annotations
@@ -10,37 +12,32 @@ from __future__ import annotations
 import argparse
 import itertools
 import queue
-import signal
-import struct
 import sys
 import threading
 import time
 from collections.abc import Iterator
 from typing import Any
 
-import rclpy
-from mcap.exceptions import McapError
+from rclpy.exceptions import InvalidTopicNameException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
-from rclpy.signals import SignalHandlerOptions
+from rclpy.validate_full_topic_name import validate_full_topic_name
+
+from wow_orin_runtime.argtypes import ArgumentParser, number, short
+from wow_orin_runtime.lifecycle import ParameterError, run_node, stop_event
 
 from .bag_reader import Bag, BagError, BagMessage
 from .msgdefs import MsgDefError, import_message_class
 from .qos import publisher_qos
 from .rosargs import split_ros_args
 
-_stop = False
-
-
-def _request_stop(_signum: int, _frame: Any) -> None:
-    global _stop
-    _stop = True
+_stop = stop_event()  # set by SIGINT/SIGTERM (lifecycle) or when playback is over
 
 
 def sleep_until(t: float) -> bool:
     """Sleep to monotonic time t, the last 0.2 ms spinning (sleep overshoot is ~0.1 ms);
     False if a stop was requested."""
-    while not _stop:
+    while not _stop.is_set():
         d = t - time.monotonic()
         if d <= 0:
             return True
@@ -49,39 +46,52 @@ def sleep_until(t: float) -> bool:
     return False
 
 
+def _topic(name: str, what: str) -> str:
+    """A full topic name, or ParameterError naming `what` (a bag's topic, a remap target)."""
+    try:
+        validate_full_topic_name(name)
+    except InvalidTopicNameException:
+        raise ParameterError(f"{what} {short(name)} is not a valid ROS topic name") from None
+    return name
+
+
 def parse_remaps(items: list[str]) -> dict[str, str]:
     out: dict[str, str] = {}
     for item in items:
         if ":=" not in item:
-            raise ValueError(f"bad remapping {item!r}: expected FROM:=TO")
+            raise ParameterError(f"bad remapping {short(item)}: expected FROM:=TO")
         src, dst = item.split(":=", 1)
-        out["/" + src.lstrip("/")] = "/" + dst.lstrip("/")
+        out["/" + src.lstrip("/")] = _topic("/" + dst.lstrip("/"), "--remap target")
     return out
 
 
-def parse_args(argv: list[str]) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="replay", description=__doc__.splitlines()[0])
+def _parser() -> argparse.ArgumentParser:
+    p = ArgumentParser(prog="replay", description=__doc__.splitlines()[0])
     p.add_argument("bag", help="bag directory, or a .mcap/.db3 file")
-    p.add_argument("-r", "--rate", type=float, default=1.0, help="playback speed factor")
-    p.add_argument("--start", type=float, default=0.0,
+    p.add_argument("-r", "--rate", type=number(float, 1e-3, 1e3), default=1.0,
+                   help="playback speed factor (0.001 to 1000)")
+    p.add_argument("--start", type=number(float, 0, 1e9), default=0.0,
                    help="start this many seconds after the bag's first message")
-    p.add_argument("--duration", type=float, help="play only this many seconds of the bag")
+    p.add_argument("--duration", type=number(float, 0, 1e9, lo_open=True),
+                   help="play only this many seconds of the bag")
     p.add_argument("-l", "--loop", action="store_true", help="repeat until interrupted")
     p.add_argument("--topics", nargs="+", help="replay only these topics")
     p.add_argument("--remap", nargs="+", default=[], metavar="FROM:=TO",
                    help="publish topic FROM as TO")
-    p.add_argument("--clock", type=float, nargs="?", const=40.0, default=0.0, metavar="HZ",
-                   help="publish bag time on /clock at HZ (default 40 when given)")
-    p.add_argument("--delay", type=float, default=0.0,
+    p.add_argument("--clock", type=number(float, 0, 1e4), nargs="?", const=40.0, default=0.0,
+                   metavar="HZ", help="publish bag time on /clock at HZ (default 40 when given)")
+    p.add_argument("--delay", type=number(float, 0, 3600), default=0.0,
                    help="seconds to wait after creating publishers (discovery) before playing")
-    p.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
+    p.add_argument("--wait-for-subscribers", type=number(int, 0, 1000), default=0, metavar="N",
                    help="before playing, wait (up to 10 s) until every topic has N subscribers")
     p.add_argument("--recover", action="store_true",
                    help="play the completed chunks of a truncated (killed) recording")
-    args = p.parse_args(argv)
-    if args.rate <= 0:
-        p.error("--rate must be positive")
-    return args
+    return p
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    """Our arguments; a bad one is one line and exit 2, before anything starts."""
+    return _parser().parse_args(argv)
 
 
 class Player:
@@ -97,15 +107,16 @@ class Player:
             wanted = {"/" + t.lstrip("/") for t in args.topics}
             unknown = wanted - names
             if unknown:
-                raise BagError(f"topics not in the bag: {', '.join(sorted(unknown))}")
+                raise BagError(f"topics not in the bag: {short(sorted(unknown))}")
             names = wanted
         self.publishers: dict[str, Any] = {}
         for name in sorted(names):
             t = info.topics[name]
             try:
+                _topic(name, "topic")
                 cls = import_message_class(t.type)
-            except MsgDefError as exc:
-                print(f"replay: warning: skipping {name}: {exc}", file=sys.stderr)
+            except (MsgDefError, ParameterError) as exc:
+                print(f"replay: warning: skipping {short(name)}: {exc}", file=sys.stderr)
                 continue
             self.publishers[name] = node.create_publisher(
                 cls, remaps.get(name, name), publisher_qos(t.qos))
@@ -122,7 +133,7 @@ class Player:
     def wait_ready(self) -> None:
         n = self.args.wait_for_subscribers
         deadline = time.monotonic() + 10.0
-        while n and not _stop and time.monotonic() < deadline and any(
+        while n and not _stop.is_set() and time.monotonic() < deadline and any(
                 p.get_subscription_count() < n for p in self.publishers.values()):
             time.sleep(0.01)
         if self.args.delay > 0:
@@ -142,13 +153,13 @@ class Player:
         def read() -> None:
             try:
                 for m in self.bag.messages(self.publishers.keys(), start, end):
-                    while not _stop:
+                    while not _stop.is_set():
                         try:
                             q.put(m, timeout=0.1)
                             break
                         except queue.Full:
                             continue
-                    if _stop:
+                    if _stop.is_set():
                         return
                 q.put(None)
             except BaseException as exc:  # noqa: BLE001 - handed to the playing thread
@@ -156,7 +167,12 @@ class Player:
 
         threading.Thread(target=read, name="bag-reader", daemon=True).start()
         while True:
-            item = q.get()
+            try:
+                item = q.get(timeout=0.1)
+            except queue.Empty:
+                if _stop.is_set():
+                    return
+                continue
             if item is None:
                 return
             if isinstance(item, BaseException):
@@ -189,42 +205,35 @@ class Player:
                 return
             pubs[m.topic].publish(m.data)
             self.published += 1
-        if self.clock_pub is not None and not _stop:
+        if self.clock_pub is not None and not _stop.is_set():
             self._publish_clock(base + int((time.monotonic() - t0) * rate * 1e9))
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv if argv is None else argv
     ours, ros_argv = split_ros_args(argv)
-    args = parse_args(ours)
+    args = parse_args(ours)  # --help prints and exits 0 here, before anything starts
     try:
         parse_remaps(args.remap)
         bag = Bag(args.bag, recover=args.recover)
-    except (BagError, ValueError, OSError) as exc:
+    except (BagError, ParameterError, OSError) as exc:
         print(f"replay: error: {exc}", file=sys.stderr)
         return 2
-    signal.signal(signal.SIGINT, _request_stop)
-    signal.signal(signal.SIGTERM, _request_stop)
-    rclpy.init(args=ros_argv, signal_handler_options=SignalHandlerOptions.NO)
-    node = Node("wow_orin_player")
-    t_start = time.monotonic()
-    try:
+
+    def work(node: Node, stop: threading.Event) -> None:
+        t_start = time.monotonic()
         player = Player(node, bag, args)
         player.wait_ready()
-        while not _stop:
+        while not stop.is_set():
             player.play_once()
             if not args.loop:
                 break
         print(f"Replayed {player.published} messages from {bag.path} "
               f"in {time.monotonic() - t_start:.2f} s")
         time.sleep(0.1)  # let reliable writers hand the last samples to the readers
-        return 0
-    except (BagError, McapError, struct.error, ValueError, EOFError, OSError) as exc:
-        print(f"replay: error: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+
+    return run_node("replay", lambda: Node("wow_orin_player"), ros_argv,
+                    usage=_parser().format_help(), work=work, errors=(BagError, ParameterError))
 
 
 if __name__ == "__main__":
