@@ -39,6 +39,11 @@ class RolloutStats:
     # what the GA's fitness adds up during training (SerlEnv.reward_sum)
     reward_with_resets: np.ndarray | None = None
     velocity_rmse: float | None = None  # of a student's velocity estimate, m/s
+    # Joint speed against the motor envelope's limit, over the control-step samples of
+    # upright robots: per joint, samples with |qd| above the limit, the samples, peak |qd|.
+    speed_over: np.ndarray | None = None  # (9,)
+    speed_samples: int = 0
+    speed_peak: np.ndarray | None = None  # (9,) rad/s
 
 
 def rollout(env: SerlEnv, policy, steps: int, settle_steps: int = 50) -> RolloutStats:
@@ -52,6 +57,8 @@ def rollout(env: SerlEnv, policy, steps: int, settle_steps: int = 50) -> Rollout
     x0 = env.engine.read().base_pos[:, 0].copy()
     x_last = x0.copy()
     est_sq, est_n = 0.0, 0
+    limit = np.array([j.velocity_limit for j in env.engine.spec.joints])
+    over, peak, samples = np.zeros(len(limit), dtype=np.int64), np.zeros(len(limit)), 0
     if hasattr(policy, "reset"):
         policy.reset()
     with torch.inference_mode():
@@ -68,6 +75,10 @@ def rollout(env: SerlEnv, policy, steps: int, settle_steps: int = 50) -> Rollout
             r = env.engine.read()
             reward += rew.numpy() * alive
             alive &= ~env.terminated
+            qd = np.abs(r.joint_vel[alive])
+            over += (qd > limit).sum(axis=0)
+            peak = np.maximum(peak, qd.max(axis=0, initial=0.0))
+            samples += len(qd)
             if t >= settle_steps:
                 m = alive
                 err[m] += np.linalg.norm(r.base_lin_vel_body[m, :2] - env.command[m, :2], axis=1)
@@ -78,7 +89,21 @@ def rollout(env: SerlEnv, policy, steps: int, settle_steps: int = 50) -> Rollout
     c = np.maximum(count, 1)
     rmse = float(np.sqrt(est_sq / est_n)) if est_n else None
     return RolloutStats(reward, ~alive, err / c, vx / c, power / c, x_last - x0,
-                        reward_with_resets=env.reward_sum.copy(), velocity_rmse=rmse)
+                        reward_with_resets=env.reward_sum.copy(), velocity_rmse=rmse,
+                        speed_over=over, speed_samples=samples, speed_peak=peak)
+
+
+def speed_limit_metrics(env: SerlEnv, runs: list[RolloutStats]) -> dict:
+    """The motor envelope's speed limits against what the rollouts did: the fraction of joint
+    samples above the joint's limit (all joints, all rollouts) and peak |qd| / limit per joint."""
+    joints = env.engine.spec.joints
+    over = sum(st.speed_over for st in runs)
+    samples = sum(st.speed_samples for st in runs) * len(joints)
+    peak = np.max([st.speed_peak for st in runs], axis=0)
+    return {"speed_limit_excess_fraction": float(over.sum() / max(samples, 1)),
+            "peak_speed_over_limit": {j.name: round(float(p / j.velocity_limit), 4)
+                                      for j, p in zip(joints, peak, strict=True)},
+            "speed_limit_rad_s": {j.name: round(j.velocity_limit, 4) for j in joints}}
 
 
 def rollout_at(env: SerlEnv, policy, command, steps: int, seed: int) -> RolloutStats:
@@ -111,9 +136,10 @@ def evaluate(run_dir: Path, speeds: tuple[float, ...] = (0.25, 0.5, 0.75), num_e
     mass = robot_mass(env)
     if task == "max_velocity":
         speeds = (1.0,)  # trained with the constant 'go' command only: nothing to track
-    falls = []
+    falls, runs = [], []
     for v in speeds:
         st = rollout_at(env, policy, (v, 0.0, 0.0), steps, seed)
+        runs.append(st)
         up = ~st.fell
         cot = st.mean_power[up] / (mass[up] * G * np.maximum(st.mean_vx[up], 1e-3))
         out["tracking"][f"{v:.2f}"] = {
@@ -131,10 +157,13 @@ def evaluate(run_dir: Path, speeds: tuple[float, ...] = (0.25, 0.5, 0.75), num_e
     vmax = out["tracking"][f"{max(speeds):.2f}"]["mean_vx_mps"] or 0.0
     out["max_velocity_mps"] = vmax
     if task != "max_velocity":  # off the forward axis, and the task's own random command stream
-        out["fall_rate_by_command"] = {name: float(np.mean(rollout_at(env, policy, cmd, steps, seed).fell))
-                                       for name, cmd in OTHER_COMMANDS.items()}
-        out["fall_rate_task_commands"] = float(np.mean(rollout_at(env, policy, None, steps, seed).fell))
+        other = {name: rollout_at(env, policy, cmd, steps, seed) for name, cmd in OTHER_COMMANDS.items()}
+        out["fall_rate_by_command"] = {name: float(np.mean(st.fell)) for name, st in other.items()}
+        task_st = rollout_at(env, policy, None, steps, seed)
+        out["fall_rate_task_commands"] = float(np.mean(task_st.fell))
+        runs += [*other.values(), task_st]
     out["froude"] = vmax**2 / (G * (design[0] + design[1]))
+    out.update(speed_limit_metrics(env, runs))
     for k in ("wall_time_s", "env_steps", "peak_rss_mb"):
         out[k] = best.get(k)
     (run_dir / "metrics.json").write_text(json.dumps(out, indent=2))

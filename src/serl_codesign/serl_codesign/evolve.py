@@ -18,13 +18,20 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from serl_codesign.evolution import GAConfig, GeneticAlgorithm, generation_summary
+from serl_codesign.evolution import (
+    GAConfig,
+    GeneticAlgorithm,
+    design_spread,
+    fitness_noise_test,
+    generation_summary,
+    history_fit,
+)
 from serl_codesign.presets import Preset
 from serl_codesign.training import make_env, make_runner, train_cfg_for
 
 HISTORY_FIELDS = ["iteration", "phase", "env_steps", "wall_time_s", "mean_reward", "max_fitness",
                   "best_thigh_m", "best_shin_m", "mean_thigh_m", "mean_shin_m", "reward_var",
-                  "designs", "rewards"]
+                  "designs", "rewards", "design_spread_m", "fitness_noise_std", "noise_p", "stop_rule"]
 
 
 def _chunk_seed(seed: int, chunk: int) -> int:
@@ -47,8 +54,9 @@ def _check_resumable(before: dict, now: dict, out: Path) -> None:
     differ, so that a finished run can be extended: every chunk depends on (seed, chunk) alone,
     so the extension equals a run started with the larger number."""
     now = json.loads(json.dumps(now))  # tuples as the saved file has them: lists
-    for key in ("task", "preset", "seed", "pushes", "preset_values"):
-        a, b = before.get(key, "shared" if key == "pushes" else None), now[key]
+    old_defaults = {"pushes": "shared", "randomization": "per_robot"}  # runs from before these keys
+    for key in ("task", "preset", "seed", "pushes", "randomization", "preset_values"):
+        a, b = before.get(key, old_defaults.get(key)), now[key]
         if key == "preset_values" and isinstance(a, dict):
             a, b = {**a, "num_evolutions": None}, {**b, "num_evolutions": None}
         if a != b:
@@ -61,14 +69,17 @@ def evolve(task: str, preset: Preset, seed: int, out: Path, resume: bool = False
     as if killed after that many chunks were checkpointed. `pushes` (EnvConfig.pushes), both
     fair between individuals: `shared`, one push stream for all robots (2 pushes per chunk);
     `per_replica`, replica k of every individual gets push k (one stream per replica index,
-    as the commands already are), so the teacher meets 16 times as many different pushes."""
+    as the commands already are), so the teacher meets 16 times as many different pushes.
+    Domain randomisation is fair too: replica k of every individual gets draw k for the
+    whole chunk. The run stops at the preset's number of evolutions or when a stopping rule
+    of the GA fires (`GeneticAlgorithm.stop_rule`; history.csv and best_design.json say which)."""
     out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(preset.torch_threads)
     ga = GeneticAlgorithm(GAConfig(population_size=preset.population_size,
                                    variance_threshold=preset.variance_threshold), seed=seed)
     warm_rng = np.random.default_rng([seed, 99])
     train_cfg = train_cfg_for(preset)
-    run_config = {"task": task, "preset": preset.name, "seed": seed, "pushes": pushes,
+    run_config = {"task": task, "preset": preset.name, "seed": seed, "pushes": pushes, "randomization": "per_replica",
                   "preset_values": preset.to_dict(), "train_cfg": train_cfg, "ga": ga.cfg.to_dict()}
     config_path = out / "run_config.json"
     if resume and config_path.exists():
@@ -77,10 +88,11 @@ def evolve(task: str, preset: Preset, seed: int, out: Path, resume: bool = False
 
     designs = ga.initial_population()
     torch.manual_seed(seed)  # the networks' initial weights
-    env = make_env(preset, task, designs, seed=seed, pushes=pushes)
+    env = make_env(preset, task, designs, seed=seed, pushes=pushes, fair_randomization=True)
     runner = make_runner(env, train_cfg, log_dir=str(out / "tensorboard"))
     history: list[dict] = []
     chunk, env_steps, wall = 0, 0, 0.0
+    stopped_by: str | None = None
     ckpt_path = out / "checkpoint.pt"
     if resume and ckpt_path.exists():
         ck = torch.load(ckpt_path, weights_only=False)
@@ -93,6 +105,7 @@ def evolve(task: str, preset: Preset, seed: int, out: Path, resume: bool = False
         warm_rng.bit_generator.state = ck["warm_rng"]
         designs, history = np.asarray(ck["designs"]), ck["history"]
         chunk, env_steps, wall = ck["chunk"], ck["env_steps"], ck["wall_time_s"]
+        stopped_by = ck.get("stopped_by")  # a stopped run stays stopped, as it would uninterrupted
 
     n_warm = -(-preset.warmup_iterations // preset.iterations_per_evolution)
     total = n_warm + preset.num_evolutions
@@ -100,9 +113,8 @@ def evolve(task: str, preset: Preset, seed: int, out: Path, resume: bool = False
     log = (out / "rsl_rl.log").open("a")
     bar = tqdm(total=total, initial=chunk, desc=f"SERL {task}/{preset.name}", unit="chunk",
                file=sys.stderr, dynamic_ncols=True)
-    converged = False
     chunks_run = 0
-    while chunk < total and not converged:
+    while chunk < total and stopped_by is None:
         t0 = time.time()
         warm = chunk < n_warm
         population = ga.quantize(warm_rng.uniform(0.2, 0.4, designs.shape)) if warm else designs
@@ -113,15 +125,21 @@ def evolve(task: str, preset: Preset, seed: int, out: Path, resume: bool = False
         env.begin_fitness()
         runner.learn_quietly(preset.iterations_per_evolution, log)
         rewards = env.individual_rewards()
+        per_replica = env.reward_sum.reshape(len(population), -1)
+        noise = fitness_noise_test(per_replica)
         env_steps += steps_per_chunk
         wall += time.time() - t0
+        if not warm:
+            stopped_by = ga.stop_rule(population, rewards, per_replica)
         row = {"iteration": chunk, "phase": "warmup" if warm else "evolution", "env_steps": env_steps,
                "wall_time_s": round(wall, 2), **generation_summary(population, rewards, ga.cfg.eps),
                "designs": json.dumps(np.round(population, 2).tolist()),
-               "rewards": json.dumps(np.round(rewards, 5).tolist())}
+               "rewards": json.dumps(np.round(rewards, 5).tolist()),
+               "design_spread_m": round(design_spread(population), 4),
+               "fitness_noise_std": "" if noise is None else round(noise["noise_std"], 5),
+               "noise_p": "" if noise is None else round(noise["p_value"], 4), "stop_rule": stopped_by or ""}
         history.append({k: row[k] for k in HISTORY_FIELDS})
         if not warm:
-            converged = ga.converged(rewards)
             designs = ga.next_generation(population, rewards)
             best = ga.best(population, rewards)
             bar.set_postfix(best=f"{best[0][0]:.2f}/{best[0][1]:.2f}", R=f"{rewards.mean():.2f}")
@@ -132,7 +150,8 @@ def evolve(task: str, preset: Preset, seed: int, out: Path, resume: bool = False
         torch.save({"alg": runner.alg.save(), "learning_rate": runner.alg.learning_rate,
                     "learning_iteration": runner.current_learning_iteration, "ga": ga.state_dict(),
                     "warm_rng": warm_rng.bit_generator.state, "designs": designs, "history": history,
-                    "chunk": chunk, "env_steps": env_steps, "wall_time_s": wall}, ckpt_path)
+                    "chunk": chunk, "env_steps": env_steps, "wall_time_s": wall, "stopped_by": stopped_by},
+                   ckpt_path)
         _write_history(out / "history.csv", history)
         chunks_run += 1
         if stop_after_chunks is not None and chunks_run >= stop_after_chunks:
@@ -142,17 +161,33 @@ def evolve(task: str, preset: Preset, seed: int, out: Path, resume: bool = False
     log.close()
     runner.allow_save = True
     runner.save(str(out / "teacher.pt"), infos={"task": task, "seed": seed})
-    last = [r for r in history if r["phase"] == "evolution"][-1]
-    pop, rew = np.asarray(json.loads(last["designs"])), np.asarray(json.loads(last["rewards"]))
-    (bt, bs), best_r = ga.best(pop, rew)
-    mode_vals, counts = np.unique(pop, axis=0, return_counts=True)
-    best = {"thigh_m": round(float(bt), 2), "shin_m": round(float(bs), 2),
-            "fitness": float(best_r - rew.min() + ga.cfg.eps), "reward": float(best_r),
-            "population_mode": np.round(mode_vals[np.argmax(counts)], 2).tolist(),
-            "converged": bool(converged), "env_steps": env_steps, "wall_time_s": round(wall, 1),
-            "peak_rss_mb": round(peak_rss_mb(), 1), "task": task, "preset": preset.name, "seed": seed}
+    best = answers(ga, [r for r in history if r["phase"] == "evolution"], seed)
+    best.update({"stopped_by": stopped_by or "evolutions", "converged": stopped_by is not None,
+                 "env_steps": env_steps, "wall_time_s": round(wall, 1), "peak_rss_mb": round(peak_rss_mb(), 1),
+                 "task": task, "preset": preset.name, "seed": seed})
     (out / "best_design.json").write_text(json.dumps(best, indent=2))
     from serl_codesign.plots import plot_history
 
-    plot_history(out / "history.csv", out)
+    plot_history(out / "history.csv", out, answers=best)
     return best
+
+
+def answers(ga: GeneticAlgorithm, rows: list[dict], seed: int) -> dict:
+    """best_design.json's two answers from the evolution rows of history.csv: the paper's
+    rule (best individual of the last generation) and `history_fit` (the maximum of a
+    surface fitted to the later generations, with its bootstrap interval). The top-level
+    design, which sweep, evaluate, distill and bundle use, is history_fit's on the grid."""
+    designs = [np.asarray(json.loads(r["designs"]), dtype=np.float64) for r in rows]
+    rewards = [np.asarray(json.loads(r["rewards"]), dtype=np.float64) for r in rows]
+    pop, rew = designs[-1], rewards[-1]
+    (bt, bs), best_r = ga.best(pop, rew)
+    fit = history_fit(designs, rewards, bounds=ga.cfg.gene_ranges, seed=seed)
+    t, s = ga.quantize(np.array(fit.optimum))[0]
+    mode_vals, counts = np.unique(pop, axis=0, return_counts=True)
+    return {"thigh_m": round(float(t), 2), "shin_m": round(float(s), 2), "answer": "history_fit",
+            "answer_note": "thigh_m / shin_m (what sweep, evaluate, distill and bundle use) are history_fit's "
+                           "maximum on the 0.01 m grid; paper_rule is the best individual of the last generation",
+            "paper_rule": {"thigh_m": round(float(bt), 2), "shin_m": round(float(bs), 2),
+                           "fitness": float(best_r - rew.min() + ga.cfg.eps), "reward": float(best_r)},
+            "history_fit": fit.to_dict((round(float(t), 2), round(float(s), 2))),
+            "population_mode": np.round(mode_vals[np.argmax(counts)], 2).tolist(), "generations": len(rows)}

@@ -1,8 +1,9 @@
 """Figures of the SERL paper, drawn from the data a run writes.
 
 ``plot_history`` reads history.csv (one row per evolution iteration) and draws the paper's
-reward/fitness curve, the thigh/shin length curve and the population's length
-distribution; ``plot_sweep`` draws the reward over the whole design grid (paper Figs.
+reward/fitness curve beside the fitted fitness surface with both design answers (the
+paper's rule and ``history_fit`` with its interval), the thigh/shin length curve and the
+population's length distribution; ``plot_sweep`` draws the reward over the whole design grid (paper Figs.
 base3D/speed3D) with the GA's answer on it. The Agg backend is forced so this runs on
 headless training machines.
 """
@@ -22,6 +23,8 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+
+from serl_codesign.evolution import history_fit  # noqa: E402
 
 __all__ = ["HISTORY_COLUMNS", "HistoryData", "plot_history", "plot_sweep", "read_history"]
 
@@ -57,6 +60,10 @@ class HistoryData:
     reward_var: np.ndarray
     designs: list[np.ndarray]
     rewards: list[np.ndarray]
+    phase: list[str] | None = None  # "warmup" / "evolution" per row; None: all evolution
+
+    def evolution_rows(self) -> list[int]:
+        return [k for k in range(len(self.designs)) if self.phase is None or self.phase[k] == "evolution"]
 
 
 def read_history(history_csv: Path) -> HistoryData:
@@ -88,6 +95,7 @@ def read_history(history_csv: Path) -> HistoryData:
         reward_var=col("reward_var"),
         designs=designs,
         rewards=rewards,
+        phase=[r["phase"] for r in rows] if "phase" in (reader.fieldnames or []) else None,
     )
 
 
@@ -98,9 +106,59 @@ def _save(fig: plt.Figure, path: Path) -> Path:
     return path
 
 
-def _plot_reward_fitness(h: HistoryData, path: Path) -> Path:
-    """Paper: mean reward rises while max fitness (reward spread) falls as it converges."""
-    fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
+def _answers_from(h: HistoryData) -> dict[str, Any]:
+    """best_design.json's two answers computed from the history alone (what ``serl evolve``
+    writes; for a history.csv without its best_design.json)."""
+    rows = h.evolution_rows() or list(range(len(h.designs)))
+    d, r = [h.designs[k] for k in rows], [h.rewards[k] for k in rows]
+    b = int(np.argmax(r[-1]))
+    fit = history_fit(d, r)
+    return {"paper_rule": {"thigh_m": float(d[-1][b, 0]), "shin_m": float(d[-1][b, 1])},
+            "history_fit": fit.to_dict(tuple(np.round(fit.optimum, 2)))}
+
+
+def _plot_answers(ax: plt.Axes, fig: plt.Figure, h: HistoryData, answers: dict[str, Any]) -> None:
+    """The fitted generations' individuals (colour: reward above their generation's mean),
+    the fitted surface's contours, the paper's rule and history_fit with its interval."""
+    hf = answers["history_fit"]
+    rows = h.evolution_rows() or list(range(len(h.designs)))
+    fitted = [rows[g] for g in hf.get("generations_fitted", range(len(rows))) if g < len(rows)]
+    if fitted:
+        pts = np.concatenate([h.designs[k] for k in fitted])
+        rel = np.concatenate([h.rewards[k] - h.rewards[k].mean() for k in fitted])
+        sc = ax.scatter(pts[:, 0], pts[:, 1], c=rel, cmap="viridis", s=14, alpha=0.7)
+        fig.colorbar(sc, ax=ax, label="reward - generation mean")
+    surf = hf.get("surface")
+    if surf:
+        t = np.linspace(0.20, 0.40, 81)
+        tt, ss = np.meshgrid(t, t, indexing="ij")
+        u, v = (tt - surf["center_m"]) / surf["scale_m"], (ss - surf["center_m"]) / surf["scale_m"]
+        c = surf["coef"]
+        z = c[0] * u + c[1] * v + c[2] * u * u + c[3] * v * v + c[4] * u * v
+        ax.contour(tt, ss, z, levels=12, colors="k", linewidths=0.6, alpha=0.5)
+    pr = answers["paper_rule"]
+    ax.plot(pr["thigh_m"], pr["shin_m"], marker="*", ms=16, color="red", mec="k", ls="none",
+            label=f"paper rule ({pr['thigh_m']:.2f}, {pr['shin_m']:.2f})")
+    ht, hs = hf["thigh_m"], hf["shin_m"]
+    (tlo, thi), (slo, shi) = hf["interval"]["thigh_m"], hf["interval"]["shin_m"]
+    ax.errorbar([ht], [hs], xerr=[[max(ht - tlo, 0)], [max(thi - ht, 0)]],
+                yerr=[[max(hs - slo, 0)], [max(shi - hs, 0)]], marker="D", ms=9, color="white",
+                mec="k", ecolor="k", capsize=4, ls="none",
+                label=f"history fit ({ht:.2f}, {hs:.2f}), 5-95 %")
+    ax.set_xlim(0.195, 0.405)
+    ax.set_ylim(0.195, 0.405)
+    ax.set_xlabel("thigh length [m]")
+    ax.set_ylabel("shin length [m]")
+    ax.set_title("Fitness surface of the later generations and the answers")
+    ax.legend(loc="best", fontsize="small")
+    ax.grid(alpha=0.3)
+
+
+def _plot_reward_fitness(h: HistoryData, path: Path, answers: dict[str, Any] | None = None) -> Path:
+    """Paper: mean reward rises while max fitness (reward spread) falls as it converges.
+    Beside it, the design answers on the fitted fitness surface."""
+    fig, (ax, ax_design) = plt.subplots(1, 2, figsize=(14, 4.8), constrained_layout=True)
+    _plot_answers(ax_design, fig, h, answers or _answers_from(h))
     ax.plot(h.env_steps, h.mean_reward, color="tab:blue", marker=".", label="mean reward")
     ax.set_xlabel("environment steps")
     ax.set_ylabel("population mean reward", color="tab:blue")
@@ -193,12 +251,15 @@ def _plot_population(h: HistoryData, path: Path, resolution: float) -> Path:
     return _save(fig, path)
 
 
-def plot_history(history_csv: Path, out_dir: Path, resolution: float = 0.01) -> list[Path]:
-    """Write reward_fitness.png, lengths.png and population.png into ``out_dir``."""
+def plot_history(history_csv: Path, out_dir: Path, resolution: float = 0.01,
+                 answers: dict[str, Any] | None = None) -> list[Path]:
+    """Write reward_fitness.png, lengths.png and population.png into ``out_dir``.
+    ``answers``: best_design.json's content (paper_rule, history_fit); None computes them
+    from the history."""
     h = read_history(Path(history_csv))
     out_dir = Path(out_dir)
     return [
-        _plot_reward_fitness(h, out_dir / "reward_fitness.png"),
+        _plot_reward_fitness(h, out_dir / "reward_fitness.png", answers),
         _plot_lengths(h, out_dir / "lengths.png"),
         _plot_population(h, out_dir / "population.png", resolution),
     ]

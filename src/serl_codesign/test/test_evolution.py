@@ -8,15 +8,20 @@ import json
 import numpy as np
 import pytest
 from scipy import stats
+
 from serl_codesign.evolution import (
     GAConfig,
     GeneticAlgorithm,
     bit_flip_mutation,
     decode,
+    design_spread,
     encode,
+    f_survival,
     fitness_from_rewards,
+    fitness_noise_test,
     generation_summary,
     grid_values,
+    history_fit,
     quantize,
     roulette_select,
     single_point_crossover,
@@ -59,6 +64,9 @@ def test_paper_defaults() -> None:
         ({"eps": 0.0}, "eps"),
         ({"variance_threshold": -1.0}, "variance_threshold"),
         ({"elite_count": 250}, "elite_count"),
+        ({"spread_threshold": -0.01}, "spread_threshold"),
+        ({"noise_alpha": 1.0}, "noise_alpha"),
+        ({"stop_patience": 0}, "stop_patience"),
     ],
 )
 def test_config_validation_names_field(kwargs: dict, field: str) -> None:
@@ -311,3 +319,140 @@ def test_elitism_keeps_best() -> None:
         x = ga.next_generation(x, analytic_reward(x))
         assert analytic_reward(x).max() >= best_prev
         best_prev = analytic_reward(x).max()
+
+
+# --------------------------------------------------------------------------- stopping rules
+
+
+def converged_population(n: int = 32) -> np.ndarray:
+    """Most of the population on one design, a few neighbours one grid step off, and the
+    far mutants every generation has."""
+    x = np.tile([0.30, 0.35], (n, 1))
+    x[:4, 0] = 0.31
+    x[4:8, 1] = 0.34
+    x[-3:] = [[0.20, 0.35], [0.30, 0.40], [0.38, 0.24]]
+    return x
+
+
+def test_design_spread_ignores_the_mutants() -> None:
+    x = converged_population()
+    assert design_spread(x) < 0.01 < x.std(axis=0).max()  # a plain std would not see convergence
+    ga = GeneticAlgorithm(GAConfig(population_size=32), 0)
+    assert design_spread(ga.initial_population()) > 0.04
+
+
+def test_design_spread_rule_fires_on_a_converged_population_only() -> None:
+    ga = GeneticAlgorithm(GAConfig(population_size=32, stop_patience=3), 0)
+    x, r = converged_population(), np.linspace(0.0, 1.0, 32)
+    assert [ga.stop_rule(x, r) for _ in range(4)] == [None, None, "design_spread", "design_spread"]
+    spread = GeneticAlgorithm(GAConfig(population_size=32, stop_patience=3), 0)
+    pops = [spread.initial_population() for _ in range(10)]
+    assert all(spread.stop_rule(p, r) is None for p in pops)
+    # Patience counts generations in a row: a spread generation in between starts it over.
+    ga = GeneticAlgorithm(GAConfig(population_size=32, stop_patience=2), 0)
+    assert [ga.stop_rule(p, r) for p in (x, pops[0], x, x)] == [None, None, None, "design_spread"]
+    off = GeneticAlgorithm(GAConfig(population_size=32, spread_threshold=0.0), 0)
+    assert all(off.stop_rule(x, r) is None for _ in range(5))
+
+
+def test_stop_counts_survive_a_resume() -> None:
+    ga = GeneticAlgorithm(GAConfig(population_size=32, stop_patience=3), 0)
+    x, r = converged_population(), np.linspace(0.0, 1.0, 32)
+    ga.stop_rule(x, r)
+    ga.stop_rule(x, r)
+    resumed = GeneticAlgorithm.from_state_dict(json.loads(json.dumps(ga.state_dict())))
+    assert resumed.stop_rule(x, r) == "design_spread"
+
+
+def test_f_survival_matches_scipy() -> None:
+    for f, d1, d2 in ((0.5, 31, 465), (1.0, 31, 465), (1.3, 31, 465), (2.0, 7, 7), (4.0, 3, 60), (0.1, 1, 5)):
+        assert f_survival(f, d1, d2) == pytest.approx(stats.f.sf(f, d1, d2), abs=1e-9)
+    assert f_survival(0.0, 3, 4) == 1.0
+
+
+def block_rewards(effect_std: float, seed: int, n: int = 32, r: int = 16, noise: float = 0.3) -> np.ndarray:
+    """Replica rewards: replica (block) effects common to every individual, individual
+    effects of `effect_std`, and noise."""
+    rng = np.random.default_rng(seed)
+    return (rng.normal(0, 1.0, (1, r)) + effect_std * rng.normal(0, 1, (n, 1)) + rng.normal(0, noise, (n, r)))
+
+
+def test_fitness_noise_test_measures_the_noise_and_detects_real_differences() -> None:
+    for seed in range(5):
+        t = fitness_noise_test(block_rewards(0.0, seed))
+        assert t["noise_std"] == pytest.approx(0.3 / 4, rel=0.15)  # noise of a 16-replica mean
+        assert fitness_noise_test(block_rewards(0.3, seed))["p_value"] < 1e-6
+    p_null = [fitness_noise_test(block_rewards(0.0, s))["p_value"] for s in range(40)]
+    assert 0.2 < np.mean(p_null) < 0.8  # about uniform under no differences
+    assert fitness_noise_test(np.ones((8, 1))) is None  # one replica: no noise estimate
+
+
+def test_fitness_noise_rule_fires_when_differences_are_noise() -> None:
+    x = GeneticAlgorithm(GAConfig(population_size=32), 0).initial_population()  # spread designs
+    cfg = GAConfig(population_size=32, noise_alpha=0.01, stop_patience=3)
+    ga = GeneticAlgorithm(cfg, 0)
+    seeds = [s for s in range(40) if fitness_noise_test(block_rewards(0.0, s))["p_value"] > 0.01][:3]
+    rules = [ga.stop_rule(x, (y := block_rewards(0.0, s)).mean(axis=1), y) for s in seeds]
+    assert rules == [None, None, "fitness_noise"]
+    ga = GeneticAlgorithm(cfg, 0)
+    assert all(ga.stop_rule(x, (y := block_rewards(0.3, s)).mean(axis=1), y) is None for s in range(6))
+    off = GeneticAlgorithm(GAConfig(population_size=32), 0)  # noise_alpha 0: off by default
+    assert all(off.stop_rule(x, (y := block_rewards(0.0, s)).mean(axis=1), y) is None for s in seeds * 2)
+
+
+# --------------------------------------------------------------------------- history fit
+
+
+def synthetic_history(optimum: tuple[float, float], seed: int, generations: int = 12, n: int = 32,
+                      noise: float = 0.07, drift: bool = False) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """GA-like generations on the grid around a known optimum of a quadratic reward, each
+    with its own offset (the policy improves). With `drift`, the population walks towards
+    long thighs while the offset rises: a fit without offsets would read the drift as slope."""
+    rng = np.random.default_rng(seed)
+    designs, rewards = [], []
+    for g in range(generations):
+        center = np.array([0.27 + (0.01 * g if drift else 0.0), 0.30])
+        x = np.round(np.clip(center + rng.normal(0, 0.05, (n, 2)), 0.2, 0.4), 2)
+        r = 2.0 * g - 30.0 * ((x[:, 0] - optimum[0]) ** 2 + (x[:, 1] - optimum[1]) ** 2 * 2.0)
+        designs.append(x)
+        rewards.append(r + rng.normal(0, noise, n))
+    return designs, rewards
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_history_fit_recovers_a_known_optimum(seed: int) -> None:
+    designs, rewards = synthetic_history((0.31, 0.33), seed, drift=True)
+    fit = history_fit(designs, rewards, n_boot=300, seed=seed)
+    assert fit.generations == tuple(range(6, 12))  # the later half
+    assert fit.n_samples == 6 * 32
+    assert abs(fit.optimum[0] - 0.31) < 0.01 and abs(fit.optimum[1] - 0.33) < 0.01
+    (tlo, thi), (slo, shi) = fit.interval["thigh_m"], fit.interval["shin_m"]
+    assert tlo <= fit.optimum[0] <= thi and slo <= fit.optimum[1] <= shi
+    assert thi - tlo < 0.03 and shi - slo < 0.03
+    assert fit.residual_std == pytest.approx(0.07, rel=0.25)
+    h = np.array(fit.hessian_per_m2)
+    assert h[0, 0] == pytest.approx(-60.0, rel=0.2) and h[1, 1] == pytest.approx(-120.0, rel=0.2)
+    d = fit.to_dict((0.31, 0.33))
+    assert {"thigh_m", "shin_m", "interval", "continuous", "residual_std"} <= set(d)
+    json.dumps(d)
+    # Without the per-generation offsets the drift biases the answer (why they are there).
+    pooled = history_fit([np.concatenate(designs[6:])], [np.concatenate(rewards[6:])], n_boot=0)
+    assert abs(pooled.optimum[0] - 0.31) > 0.02
+
+
+def test_history_fit_clips_to_the_sampled_design_space() -> None:
+    designs, rewards = synthetic_history((0.55, 0.30), 0)  # optimum beyond the long-thigh bound
+    fit = history_fit(designs, rewards, n_boot=100)
+    sampled_max = max(d[:, 0].max() for d in designs[6:])
+    assert fit.optimum[0] == pytest.approx(sampled_max) and fit.optimum[0] <= 0.40
+    assert abs(fit.optimum[1] - 0.30) < 0.01
+    assert fit.interval["thigh_m"] == [pytest.approx(sampled_max)] * 2
+
+
+def test_history_fit_is_deterministic_and_validates() -> None:
+    designs, rewards = synthetic_history((0.31, 0.33), 4)
+    assert history_fit(designs, rewards, n_boot=50, seed=1) == history_fit(designs, rewards, n_boot=50, seed=1)
+    with pytest.raises(ValueError, match="as many"):
+        history_fit(designs, rewards[:-1])
+    with pytest.raises(ValueError, match="fraction"):
+        history_fit(designs, rewards, fraction=0.0)

@@ -48,10 +48,25 @@ def test_outputs(uninterrupted: Path):
               "lengths.png", "population.png"):
         assert (uninterrupted / f).exists(), f
     best = json.loads((uninterrupted / "best_design.json").read_text())
-    assert 0.2 <= best["thigh_m"] <= 0.4 and 0.2 <= best["shin_m"] <= 0.4 and best["fitness"] > 0
+    assert 0.2 <= best["thigh_m"] <= 0.4 and 0.2 <= best["shin_m"] <= 0.4
     rows = _history(uninterrupted)
     assert [r["phase"] for r in rows] == ["warmup"] * 2 + ["evolution"] * 3
     assert len(json.loads(rows[-1]["designs"])) == 8
+    # Both answers; the top-level design (what the bundle uses) is history_fit's.
+    paper, fit = best["paper_rule"], best["history_fit"]
+    assert best["answer"] == "history_fit" and (best["thigh_m"], best["shin_m"]) == (fit["thigh_m"], fit["shin_m"])
+    assert paper["fitness"] > 0 and [paper["thigh_m"], paper["shin_m"]] in json.loads(rows[-1]["designs"])
+    for gene in ("thigh_m", "shin_m"):
+        lo, hi = fit["interval"][gene]
+        assert 0.2 <= lo <= hi <= 0.4
+    assert fit["generations_fitted"] == [1, 2] and fit["n_samples"] == 16  # the later half of 3
+    # Which rule stopped it (none fired in 3 evolutions: the budget), and the per-generation
+    # statistics the rules read.
+    assert best["stopped_by"] == "evolutions" and best["converged"] is False
+    assert all(r["stop_rule"] == "" for r in rows)
+    assert all(float(r["design_spread_m"]) >= 0 and float(r["fitness_noise_std"]) >= 0 for r in rows)
+    assert all(0.0 <= float(r["noise_p"]) <= 1.0 for r in rows)
+    assert json.loads((uninterrupted / "run_config.json").read_text())["randomization"] == "per_replica"
 
 
 def test_kill_and_resume_gives_the_same_history(uninterrupted: Path, tmp_path: Path):
@@ -103,6 +118,11 @@ def test_evaluate_writes_metrics(uninterrupted: Path):
     rates = [m["fall_rate"], m["fall_rate_task_commands"], *m["fall_rate_by_command"].values()]
     assert len(m["fall_rate_by_command"]) == 6 and all(0.0 <= r <= 1.0 for r in rates)
     assert m["froude"] >= 0 and m["env_steps"] > 0
+    # The motor envelope's speed limits against what the rollouts did.
+    assert 0.0 <= m["speed_limit_excess_fraction"] <= 1.0
+    assert set(m["peak_speed_over_limit"]) == set(m["speed_limit_rad_s"]) and len(m["speed_limit_rad_s"]) == 9
+    assert m["speed_limit_rad_s"]["left_knee"] == 14.0 and m["speed_limit_rad_s"]["left_ankle"] == 10.5
+    assert all(r >= 0 for r in m["peak_speed_over_limit"].values())
 
 
 def test_resume_with_more_evolutions_extends_the_run(uninterrupted: Path, tmp_path: Path):

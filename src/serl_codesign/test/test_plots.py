@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from serl_codesign.evolution import GAConfig, GeneticAlgorithm, generation_summary
 from serl_codesign.plots import HISTORY_COLUMNS, plot_history, plot_sweep, read_history
 
@@ -58,6 +59,22 @@ def test_plot_history_writes_three_pngs(tmp_path: Path) -> None:
     for p in out:
         assert p.parent == tmp_path / "figs"
         assert_png(p)
+
+
+def test_fitness_figure_takes_both_answers(tmp_path: Path) -> None:
+    """The answers of best_design.json (paper rule, history fit with its interval) drawn on
+    the fitness figure; without them the figure computes them from the history."""
+    from serl_codesign.plots import _answers_from
+
+    csv_path = tmp_path / "history.csv"
+    write_history(csv_path, generations=10, population=24)
+    answers = _answers_from(read_history(csv_path))
+    assert set(answers) == {"paper_rule", "history_fit"}
+    assert set(answers["history_fit"]["interval"]) == {"thigh_m", "shin_m"}
+    given = plot_history(csv_path, tmp_path / "given", answers=json.loads(json.dumps(answers)))[0]
+    computed = plot_history(csv_path, tmp_path / "computed")[0]
+    assert_png(given)
+    assert given.read_bytes() == computed.read_bytes()
 
 
 def test_plot_history_single_row(tmp_path: Path) -> None:
