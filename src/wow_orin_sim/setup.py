@@ -14,7 +14,7 @@ setup(
     zip_safe=True,
     entry_points={
         "console_scripts": [
-            "sim_node = wow_orin_sim.sim_node:main",
+            "sim_node = wow_orin_sim.entry:sim_node",
         ],
     },
 )

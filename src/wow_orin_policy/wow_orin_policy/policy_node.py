@@ -1,17 +1,21 @@
 """`ros2 run wow_orin_policy policy_node --ros-args -p bundle:=DIR`: the deployed student.
 
 Reads /joint_states and /imu/data (sensor-data QoS) and /cmd_vel, builds o_t with the
-training code (`observation.from_messages`), runs student.pt every control period of the
-bundle, publishes /joint_commands (position targets, reliable). A Kalman filter fuses the
+training code (`observation.from_messages`), runs the bundle's student (weights from
+student.safetensors in the runtime's own network; no model file is ever executed) every
+control period of the bundle, publishes /joint_commands (position targets, reliable). A Kalman filter fuses the
 student's velocity estimate with the IMU and publishes /odom (estimate) on every IMU
 sample. Runs on the robot: it imports the bundle contract, torch and ROS only.
 
 Modes: waiting (no sensors yet) -> ramping (current pose -> default pose over `ramp_time`)
 -> policy (or holding the default pose if `autostart` is false, until `~/enable`).
-Any fault -> damping, latched until `~/enable` true (which ramps again): stale sensors
-(older than `sensor_timeout`, at most one control period by default, so silence gives
-damping within two), NaN/inf in any input or in the student's output, a malformed
-message, tilt beyond `max_tilt`. Damping is published as the damping request the sim and
+Any fault -> damping, latched until `~/enable` true (which ramps again): stale sensors,
+NaN/inf in any input or in the student's output, a malformed message, tilt beyond
+`max_tilt`. Stale means no /joint_states or /imu/data for longer than `sensor_timeout`
+(default 0.1 s: 5 periods at 50 Hz; at most 0.5 s): a sample a few control periods late
+(a loaded machine delivers some 20-30 ms late) keeps the policy running on the latest
+sample, and silence longer than the timeout damps at the next control tick, so within
+`sensor_timeout` + two periods of the last sample. Damping is published as the damping request the sim and
 hardware nodes understand (`damping_request`): names, EMPTY position, ZERO velocity. The
 reason goes to /diagnostics and the log.
 
@@ -23,12 +27,12 @@ control tick, so each step sees exactly the state the command answers.
 from __future__ import annotations
 
 import math
+import reprlib
 import sys
 import time
 from enum import Enum
 
 import numpy as np
-import rclpy
 import torch
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist
@@ -48,6 +52,17 @@ from wow_orin_policy.networks import ACTION_DIM
 from wow_orin_runtime.lifecycle import ParameterError, run_node
 
 DIAG_PERIOD_S = 0.5
+SENSOR_TIMEOUT_S = 0.1  # 5 control periods at 50 Hz: late samples run on, silence damps
+# name: (low, high, low excluded) of the float parameters
+PARAMETER_RANGES = {"ramp_time": (0.0, 60.0, False), "sensor_timeout": (0.0, 0.5, True),
+                    "max_tilt": (0.0, math.pi, True)}
+_repr = reprlib.Repr()
+_repr.maxstring, _repr.maxother = 120, 60
+
+
+def _show(v) -> str:
+    """A value for the log: abbreviated, never formatted whole."""
+    return _repr.repr(v)
 USAGE = """usage: policy_node --ros-args -p bundle:=DIR [-p name:=value ...]
 
 Runs a design bundle's student: /joint_states, /imu/data, /cmd_vel in; /joint_commands out.
@@ -79,13 +94,15 @@ def _finite(*xs: float) -> bool:
 
 
 class PolicyNode(Node):
-    """The student on the SPEC §4 topics, with the safety state machine."""
+    """The student on the robot's topics, with the safety state machine."""
 
     def __init__(self) -> None:
         super().__init__("policy_node")
         self.p = self._read_parameters()
         self.bundle = load_bundle(self.p["bundle"])
         b = self.bundle
+        for note in b.notes:
+            self.get_logger().warn(note)
         self.names = list(b.joint_names)
         self.student = b.student
         self.dt = b.control_dt
@@ -140,16 +157,16 @@ class PolicyNode(Node):
         if kind is float and isinstance(v, int) and not isinstance(v, bool):
             v = float(v)
         if not isinstance(v, kind) or (kind is float and (isinstance(v, bool) or not math.isfinite(v))):
-            raise ParameterError(f"parameter {name!r} must be {kind.__name__}, got {v!r}")
+            raise ParameterError(f"parameter {name!r} must be {kind.__name__}, got {_show(v)}")
         return v
 
     def _read_parameters(self) -> dict:
         p = {
-            "bundle": self._param("bundle", "", str, "design bundle directory (SPEC §6)"),
+            "bundle": self._param("bundle", "", str, "design bundle directory (written by `serl bundle`)"),
             "ramp_time": self._param("ramp_time", 1.0, float, "current pose -> default pose, s"),
             "autostart": self._param("autostart", True, bool, "enable the policy after the ramp"),
-            "sensor_timeout": self._param("sensor_timeout", 0.02, float,
-                                          "sensor silence before damping, s (<= one control period)"),
+            "sensor_timeout": self._param("sensor_timeout", SENSOR_TIMEOUT_S, float,
+                                          "sensor silence before damping, s (late samples below it are fine)"),
             "max_tilt": self._param("max_tilt", 0.8, float, "tilt from upright before damping, rad"),
             "publish_observation": self._param("publish_observation", False, bool, "debug: ~/observation"),
             "lockstep": self._param("lockstep", False, bool, "step on sensor pairs at each control tick"),
@@ -158,9 +175,10 @@ class PolicyNode(Node):
         if not p["bundle"]:
             raise ParameterError("parameter 'bundle' is required: a design bundle directory "
                                  "(e.g. bundles/wow_orin_serl, written by `serl bundle`)")
-        for k in ("ramp_time", "sensor_timeout", "max_tilt"):
-            if p[k] < 0 or (k != "ramp_time" and p[k] == 0):
-                raise ParameterError(f"parameter {k!r} must be {'>= 0' if k == 'ramp_time' else '> 0'}, got {p[k]}")
+        for k, (lo, hi, open_lo) in PARAMETER_RANGES.items():
+            if p[k] < lo or p[k] > hi or (open_lo and p[k] == lo):
+                raise ParameterError(f"parameter {k!r} must be in {'(' if open_lo else '['}{lo:g}, {hi:g}], "
+                                     f"got {p[k]:g}")
         return p
 
     # -- inputs -----------------------------------------------------------------------------
@@ -171,8 +189,9 @@ class PolicyNode(Node):
                 fn(*args)
             except Exception as e:  # noqa: BLE001 - the node must stay up on any input
                 try:
-                    self.get_logger().error(f"{fn.__name__}: {type(e).__name__}: {e}")
-                    self._damp(f"internal error in {fn.__name__}: {type(e).__name__}: {e}")
+                    what = f"{type(e).__name__}: {_show(str(e))[1:-1]}"
+                    self.get_logger().error(f"{fn.__name__}: {what}")
+                    self._damp(f"internal error in {fn.__name__}: {what}")
                 except Exception:  # noqa: BLE001 - never let the safety path itself raise
                     self.mode = Mode.DAMPING
         return wrapped
@@ -184,7 +203,7 @@ class PolicyNode(Node):
         try:
             q, qd = obs_lib.joint_arrays(self.names, list(msg.name), msg.position, msg.velocity)
         except (KeyError, ValueError) as e:
-            self.input_fault = f"bad /joint_states: {e}"
+            self.input_fault = f"bad /joint_states: {_show(str(e))[1:-1]}"
             return
         if not (np.isfinite(q).all() and np.isfinite(qd).all()):
             self.input_fault = "NaN/inf in /joint_states"

@@ -26,7 +26,6 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco loads: headless rende
 
 import json  # noqa: E402
 import math  # noqa: E402
-import signal  # noqa: E402
 import sys  # noqa: E402
 import threading  # noqa: E402
 import time  # noqa: E402
@@ -40,16 +39,15 @@ from builtin_interfaces.msg import Time  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult  # noqa: E402
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data  # noqa: E402
-from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from std_srvs.srv import SetBool, Trigger  # noqa: E402
-from wow_orin_description.robot import DesignError, check_design  # noqa: E402
 
 from wow_orin_description import load_robot  # noqa: E402
+from wow_orin_description.robot import DesignError, check_design  # noqa: E402
+from wow_orin_runtime.lifecycle import ParameterError, run_node, stop_event  # noqa: E402
 from wow_orin_sim.config import EngineConfig  # noqa: E402
 from wow_orin_sim.engine import BatchedEngine, Readouts  # noqa: E402
 
@@ -57,10 +55,6 @@ MAX_LAG_S = 0.5  # wall seconds behind the pacing deadline before it is re-ancho
 DIAG_PERIOD_S = 0.5  # ~2 Hz diagnostics
 LOCKSTEP_IDLE_S = 0.1  # lockstep: republish the current state this often while no command comes
 DAMPING_REQUESTED = "damping requested on /joint_commands"
-
-
-class ParameterError(ValueError):
-    """A bad node parameter: reported in one line, exit code 2."""
 
 
 @dataclass
@@ -145,7 +139,7 @@ class SimNode(Node):
         self.lockstep_queue: deque[np.ndarray | None] = deque()
         self.lockstep_event = threading.Event()
         self.reanchor = True
-        self.stop = threading.Event()  # set by SIGINT/SIGTERM: leave the loop, then shut down
+        self.stop = stop_event()  # set by SIGINT/SIGTERM: leave the loop, then shut down
         self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
 
         sensor = qos_profile_sensor_data
@@ -575,55 +569,15 @@ class VideoRecorder:
         self.renderer.close()
 
 
-def _spin(executor: SingleThreadedExecutor) -> None:
-    """The callback thread, until the executor is shut down."""
-    try:
-        executor.spin()
-    except Exception:
-        if rclpy.ok():
-            raise
+USAGE = """usage: sim_node [--ros-args -p name:=value ...]
+
+One Wow Orin in MuJoCo: publishes /joint_states, /imu/data, /odom, /clock; follows
+/joint_commands. Parameters (design, rates, gains, lockstep, video) are declared by the node."""
 
 
 def main(args: list[str] | None = None) -> int:
-    # Our own SIGINT/SIGTERM handling: the physics loop stops first, then the executor and
-    # the context, in that order (rclpy's handler would invalidate the context mid-publish).
-    stop = threading.Event()
-
-    def handle_signals() -> None:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, lambda *_: stop.set())
-
-    handle_signals()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node: SimNode | None = None
-    executor: SingleThreadedExecutor | None = None
-    spin: threading.Thread | None = None
-    code = 0
-    try:
-        node = SimNode()
-        node.stop = stop
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        spin = threading.Thread(target=_spin, args=(executor,), daemon=True)
-        spin.start()
-        handle_signals()  # again: the middleware may have installed its own while starting
-        node.run()
-    except ParameterError as e:
-        print(f"sim_node: error: {e}", file=sys.stderr)
-        code = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if executor is not None:
-            executor.shutdown(timeout_sec=2.0)
-        if spin is not None:
-            spin.join(timeout=2.0)
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return code
+    return run_node("sim_node", SimNode, args, usage=USAGE, work=lambda node, stop: node.run(),
+                    before_destroy=lambda node: node.close())
 
 
 if __name__ == "__main__":
