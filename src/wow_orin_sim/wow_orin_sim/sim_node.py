@@ -46,6 +46,7 @@ from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from std_srvs.srv import SetBool, Trigger  # noqa: E402
 
 from wow_orin_description import load_robot  # noqa: E402
+from wow_orin_description.commands import DAMPING, CommandError, parse_joint_command  # noqa: E402
 from wow_orin_description.robot import DesignError, check_design  # noqa: E402
 from wow_orin_runtime.lifecycle import ParameterError, run_node, stop_event  # noqa: E402
 from wow_orin_sim.config import EngineConfig  # noqa: E402
@@ -126,7 +127,6 @@ class SimNode(Node):
         self.default_pose = self.engine.default_pose[0].copy()
         self.lower = np.array([j.lower for j in self.robot.joints])
         self.upper = np.array([j.upper for j in self.robot.joints])
-        self.index = {n: i for i, n in enumerate(self.names)}
 
         self.lock = threading.RLock()
         self.target = self.default_pose.copy()  # effective actuator target, table order
@@ -274,41 +274,23 @@ class SimNode(Node):
 
     # -- commands and services --------------------------------------------------------------
     def _parse_command(self, msg: JointState) -> np.ndarray | str | None:
-        """Effective actuator targets (table order), None for a damping request (empty
-        position, all-zero velocity), or the reason for rejecting the command.
+        """Effective actuator targets (table order), None for a damping request, or the reason
+        for rejecting the command (the contract: wow_orin_description.commands).
 
         Velocity target and feed-forward fold into the position actuator's target:
         kp(q* - q) + kd(v* - qd) + ff = kp(q* + (kd v* + ff)/kp - q) - kd qd, so torque
         limits still apply to the total (MuJoCo clamps the target to the joint range)."""
-        names = list(msg.name)
-        n = len(names)
-        if n == 0:
-            return "empty name list"
-        unknown = [x for x in names if x not in self.index]
-        if unknown:
-            return f"unknown joint names {unknown}"
-        if len(set(names)) != n:
-            return "duplicate joint names"
-        if (len(msg.position) == 0 and len(msg.velocity) == n and not np.any(msg.velocity)
-                and not np.any(msg.effort)):
+        try:
+            cmd = parse_joint_command(self.names, msg.name, msg.position, msg.velocity, msg.effort)
+        except CommandError as e:
+            return str(e)
+        if cmd is DAMPING:
             return None
-        if len(msg.position) != n:
-            return f"{n} names but {len(msg.position)} positions"
-        for fld in ("velocity", "effort"):
-            if len(getattr(msg, fld)) not in (0, n):
-                return f"{n} names but {len(getattr(msg, fld))} {fld} values"
-        pos = np.asarray(msg.position, dtype=np.float64)
-        vel = np.asarray(msg.velocity, dtype=np.float64) if len(msg.velocity) else np.zeros(n)
-        eff = np.asarray(msg.effort, dtype=np.float64) if len(msg.effort) else np.zeros(n)
-        if not (np.isfinite(pos).all() and np.isfinite(vel).all() and np.isfinite(eff).all()):
-            return "NaN/inf in the command"
-        idx = np.array([self.index[x] for x in names])
+        kp = self.kp_model
+        shift = np.where(kp > 0, (self.kd_model * cmd.velocity + cmd.effort) / np.where(kp > 0, kp, 1.0), 0.0)
         with self.lock:
-            target = self.target.copy()
-        kp = self.kp_model[idx]
-        shift = np.where(kp > 0, (self.kd_model[idx] * vel + eff) / np.where(kp > 0, kp, 1.0), 0.0)
-        target[idx] = pos + shift
-        return target
+            previous = self.target.copy()
+        return cmd.merged_into(previous) + np.where(cmd.mask, shift, 0.0)
 
     def _on_command(self, msg: JointState) -> None:
         target = self._parse_command(msg)
