@@ -15,13 +15,15 @@ import reprlib
 from collections.abc import Callable
 
 _short = reprlib.Repr()
-_short.maxstring = 40
-_short.maxother = 40
+_short.maxstring = _short.maxother = 40
+_short.maxlevel = 3  # a YAML alias bomb is a few levels of shared lists: never expanded
+_short.maxlist = _short.maxtuple = _short.maxdict = _short.maxset = 4
 
 
 def short(value: object) -> str:
-    """repr of an untrusted value, cut to a few dozen characters."""
-    return _short.repr(value)
+    """repr of an untrusted value, cut to at most 120 characters."""
+    text = _short.repr(value)
+    return text if len(text) <= 120 else text[:117] + "..."
 
 
 class ArgumentParser(argparse.ArgumentParser):

@@ -38,7 +38,7 @@ import rclpy  # noqa: E402
 from builtin_interfaces.msg import Time  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult  # noqa: E402
+from rcl_interfaces.msg import SetParametersResult  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
@@ -49,6 +49,7 @@ from wow_orin_description import load_robot  # noqa: E402
 from wow_orin_description.commands import DAMPING, CommandError, parse_joint_command  # noqa: E402
 from wow_orin_description.robot import DesignError, check_design  # noqa: E402
 from wow_orin_runtime.lifecycle import ParameterError, run_node, stop_event  # noqa: E402
+from wow_orin_runtime.parameters import declare  # noqa: E402
 from wow_orin_sim.config import EngineConfig  # noqa: E402
 from wow_orin_sim.engine import BatchedEngine, Readouts  # noqa: E402
 
@@ -179,40 +180,28 @@ class SimNode(Node):
             f"{'lockstep' if s.lockstep else f'real-time factor {s.real_time_factor:g}'}")
 
     # -- parameters -----------------------------------------------------------------------
-    def _param(self, name: str, default, kind: type | tuple[type, ...], desc: str):
-        """Declare with dynamic typing and check the type here, so a wrong type is one
-        clear line naming the parameter rather than an rclpy traceback."""
-        self.declare_parameter(name, default, ParameterDescriptor(description=desc, dynamic_typing=True))
-        v = self.get_parameter(name).value
-        if kind is float and isinstance(v, int) and not isinstance(v, bool):
-            v = float(v)
-        if kind is list:
-            if not isinstance(v, list | tuple | np.ndarray) or not all(
-                    isinstance(x, int | float) and not isinstance(x, bool) for x in v):
-                raise ParameterError(f"parameter {name!r} must be a list of numbers, got {v!r}")
-            return [float(x) for x in v]
-        if not isinstance(v, kind) or (kind is float and isinstance(v, bool)):
-            raise ParameterError(f"parameter {name!r} must be {getattr(kind, '__name__', kind)}, got {v!r}")
-        if kind is float and not math.isfinite(v):
-            raise ParameterError(f"parameter {name!r} must be finite, got {v!r}")
-        return v
+    def _param(self, name: str, default, kind: type, desc: str, **bounds):
+        return declare(self, name, default, kind, desc, **bounds)
 
     def _read_parameters(self) -> Settings:
         r = self.robot
         thigh = self._param("thigh", r.nominal_thigh, float, "thigh length, m (when bundle is empty)")
         shin = self._param("shin", r.nominal_shin, float, "shin length, m (when bundle is empty)")
         bundle = self._param("bundle", "", str, "design bundle directory (design.json thigh_m/shin_m)")
-        physics_dt = self._param("physics_dt", 0.005, float, "physics time step, s")
-        control_dt = self._param("control_dt", 0.02, float, "control period, s (lockstep advance)")
-        publish_rate = self._param("publish_rate", 200.0, float, "state publish rate, Hz (sim time)")
-        rtf = self._param("real_time_factor", 1.0, float, "1 real time, 0 as fast as possible")
+        physics_dt = self._param("physics_dt", 0.005, float, "physics time step, s", lo=0, lo_open=True, hi=0.05)
+        control_dt = self._param("control_dt", 0.02, float, "control period, s (lockstep advance)", lo=0,
+                                 lo_open=True, hi=1.0)
+        publish_rate = self._param("publish_rate", 200.0, float, "state publish rate, Hz (sim time)", lo=0,
+                                   lo_open=True, hi=10_000.0)
+        rtf = self._param("real_time_factor", 1.0, float, "1 real time, 0 as fast as possible", lo=0, hi=1000.0)
         lockstep = self._param("lockstep", False, bool, "advance one control period per command")
-        kp = self._param("kp", [j.kp for j in r.joints], list, "PD stiffness per joint, N·m/rad")
-        kd = self._param("kd", [j.kd for j in r.joints], list, "PD damping per joint, N·m·s/rad")
-        timeout = self._param("command_timeout", 0.5, float, "command silence before damping, s")
+        kp = self._param("kp", [j.kp for j in r.joints], list, "PD stiffness per joint, N·m/rad", lo=0)
+        kd = self._param("kd", [j.kd for j in r.joints], list, "PD damping per joint, N·m·s/rad", lo=0)
+        timeout = self._param("command_timeout", 0.5, float, "command silence before damping, s", lo=0,
+                              lo_open=True, hi=60.0)
         video = self._param("record_video", "", str, "MP4 output path (empty: no video)")
         push_force = self._param("push_force", [50.0, 0.0, 0.0], list, "~/push force, world N")
-        push_duration = self._param("push_duration", 0.1, float, "~/push duration, s")
+        push_duration = self._param("push_duration", 0.1, float, "~/push duration, s", lo=0, lo_open=True, hi=10.0)
 
         if bundle:
             thigh, shin = read_bundle(bundle)
@@ -223,24 +212,16 @@ class SimNode(Node):
             except DesignError as e:
                 raise ParameterError(f"parameters 'thigh'/'shin': {e}") from None
             source = "design"
-        if physics_dt <= 0 or control_dt <= 0 or publish_rate <= 0:
-            raise ParameterError("parameters 'physics_dt', 'control_dt', 'publish_rate' must be > 0")
         if not _multiple(1.0 / publish_rate, physics_dt):
             raise ParameterError(f"parameter 'publish_rate': its period {1 / publish_rate:g} s must be "
                                  f"a whole multiple of physics_dt {physics_dt:g} s")
         if not _multiple(control_dt, 1.0 / publish_rate):
             raise ParameterError(f"parameter 'control_dt' ({control_dt:g} s) must be a whole multiple "
                                  f"of the publish period {1 / publish_rate:g} s")
-        if rtf < 0:
-            raise ParameterError(f"parameter 'real_time_factor' must be >= 0, got {rtf}")
         for name, g in (("kp", kp), ("kd", kd)):
             if len(g) != r.num_joints:
                 raise ParameterError(f"parameter {name!r} needs {r.num_joints} values in joint order "
                                      f"{r.joint_names}, got {len(g)}")
-            if not all(math.isfinite(x) and x >= 0 for x in g):
-                raise ParameterError(f"parameter {name!r} values must be finite and >= 0, got {g}")
-        if timeout <= 0:
-            raise ParameterError(f"parameter 'command_timeout' must be > 0, got {timeout}")
         if video and (not video.endswith(".mp4") or not Path(video).resolve().parent.is_dir()):
             raise ParameterError(f"parameter 'record_video': {video!r} must be an .mp4 path in an "
                                  "existing directory")
