@@ -6,7 +6,6 @@ Everything that knows a joint name, a limit or a gear ratio reads it from here
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -173,9 +172,6 @@ class RobotSpec:
                 pose[f"{side}_ankle"] = -(a + knee)
         return [pose[j.name] for j in self.joints]
 
-    def to_yaml(self) -> str:
-        return yaml.safe_dump(self.raw, sort_keys=False)
-
 
 def check_design(thigh: object, shin: object, space: DesignSpace | None = None) -> tuple[float, float]:
     """Validate a (thigh, shin) design; raise DesignError naming the bad parameter."""
@@ -269,7 +265,3 @@ def load_robot_file(path: str | Path) -> RobotSpec:
 def load_robot() -> RobotSpec:
     """The robot table shipped with this package."""
     return load_robot_file(_CONFIG)
-
-
-def replace(spec: RobotSpec, **changes) -> RobotSpec:
-    return dataclasses.replace(spec, **changes)
