@@ -40,14 +40,16 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # n
 from nav_msgs.msg import Odometry  # noqa: E402
 from rcl_interfaces.msg import SetParametersResult  # noqa: E402
 from rclpy.node import Node  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
+from std_msgs.msg import String  # noqa: E402
 from std_srvs.srv import SetBool, Trigger  # noqa: E402
 
 from wow_orin_description import load_robot  # noqa: E402
 from wow_orin_description.commands import DAMPING, CommandError, parse_joint_command  # noqa: E402
 from wow_orin_description.robot import DesignError, check_design  # noqa: E402
+from wow_orin_description.urdf import build_urdf  # noqa: E402
 from wow_orin_runtime.lifecycle import ParameterError, run_node, stop_event  # noqa: E402
 from wow_orin_runtime.parameters import declare  # noqa: E402
 from wow_orin_sim.config import EngineConfig  # noqa: E402
@@ -118,8 +120,8 @@ class SimNode(Node):
         super().__init__("sim_node")
         self.robot = load_robot()
         self.names = self.robot.joint_names
-        self.s = self._read_parameters()
-        s = self.s
+        self.settings = self._read_parameters()
+        s = self.settings
         gains_kp = dict(zip(self.names, s.kp, strict=True))
         gains_kd = dict(zip(self.names, s.kd, strict=True))
         cfg = EngineConfig(physics_dt=s.physics_dt, control_dt=s.group_dt, n_threads=1,
@@ -142,16 +144,21 @@ class SimNode(Node):
         self.lockstep_event = threading.Event()
         self.reanchor = True
         self.stop = stop_event()  # set by SIGINT/SIGTERM: leave the loop, then shut down
-        self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
 
         sensor = qos_profile_sensor_data
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        self.pub_js = self.create_publisher(JointState, "/joint_states", sensor)
-        self.pub_imu = self.create_publisher(Imu, "/imu/data", sensor)
-        self.pub_odom = self.create_publisher(Odometry, "/odom", reliable)
+        # Relative names, so `-r __ns:=/robot1` moves the robot's topics; /clock and /diagnostics
+        # stay global by ROS convention (one clock per domain, one diagnostics aggregator).
+        self.pub_js = self.create_publisher(JointState, "joint_states", sensor)
+        self.pub_imu = self.create_publisher(Imu, "imu/data", sensor)
+        self.pub_odom = self.create_publisher(Odometry, "odom", reliable)
         self.pub_clock = self.create_publisher(Clock, "/clock", reliable)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", reliable)
-        self.create_subscription(JointState, "/joint_commands", self._on_command, reliable)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.pub_description = self.create_publisher(String, "robot_description", latched)
+        self.pub_description.publish(String(data=build_urdf(s.thigh, s.shin)))  # as robot_state_publisher
+        self.create_subscription(JointState, "joint_commands", self._on_command, reliable)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/pause", self._on_pause)
         self.create_service(Trigger, "~/push", self._on_push)
@@ -239,7 +246,7 @@ class SimNode(Node):
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         """Only the push parameters may change at run time; the rest shape the model."""
-        force, duration = list(self.s.push_force), self.s.push_duration
+        force, duration = list(self.settings.push_force), self.settings.push_duration
         for p in params:
             if p.name == "push_force":
                 force = [float(x) for x in p.value] if p.value is not None else []
@@ -251,7 +258,7 @@ class SimNode(Node):
             self._check_push(force, duration)
         except ParameterError as e:
             return SetParametersResult(successful=False, reason=str(e))
-        self.s.push_force, self.s.push_duration = force, duration
+        self.settings.push_force, self.settings.push_duration = force, duration
         return SetParametersResult(successful=True)
 
     # -- commands and services --------------------------------------------------------------
@@ -285,7 +292,7 @@ class SimNode(Node):
             return
         with self.lock:
             self.accepted += 1
-            if self.s.lockstep:
+            if self.settings.lockstep:
                 self.lockstep_queue.append(target)
                 self.lockstep_event.set()
             else:
@@ -331,9 +338,9 @@ class SimNode(Node):
 
     def _on_push(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         with self.lock:
-            self.engine.apply_force([0], np.array(self.s.push_force), self.s.push_duration)
+            self.engine.apply_force([0], np.array(self.settings.push_force), self.settings.push_duration)
         response.success = True
-        response.message = f"push {self.s.push_force} N for {self.s.push_duration} s"
+        response.message = f"push {self.settings.push_force} N for {self.settings.push_duration} s"
         self.get_logger().info(response.message)
         return response
 
@@ -343,9 +350,9 @@ class SimNode(Node):
         with self.lock:
             t = float(self.engine.read().time[0])
             if (self.commanded and not self.damping_reason
-                    and t - self.last_cmd_sim_t > self.s.command_timeout + 1e-9):
+                    and t - self.last_cmd_sim_t > self.settings.command_timeout + 1e-9):
                 self.damping_reason = (f"no /joint_commands for {t - self.last_cmd_sim_t:.3f} s "
-                                       f"(command_timeout {self.s.command_timeout:g} s)")
+                                       f"(command_timeout {self.settings.command_timeout:g} s)")
                 self.get_logger().warn(f"damping: {self.damping_reason}")
                 self.engine.set_damping([0], True)
             w0 = time.perf_counter()
@@ -363,10 +370,11 @@ class SimNode(Node):
             self.video.maybe_frame(float(r.time[0]))
         return r
 
-    def _stamp(self, sim_t: float) -> Time:
-        """Sim time under use_sim_time (the /clock we publish), else the system clock
-        (what the node's ROS clock reads then, without its per-call overhead)."""
-        ns = round(sim_t * 1e9) if self.use_sim_time else time.time_ns()
+    @staticmethod
+    def _stamp(sim_t: float) -> Time:
+        """Always sim time: this node is the clock (/clock), so its stamps and /clock agree
+        whether or not it runs with use_sim_time itself."""
+        ns = round(sim_t * 1e9)
         return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
     def _publish(self, r: Readouts) -> None:
@@ -407,7 +415,7 @@ class SimNode(Node):
             return "damping"
         if not self.commanded:
             return "holding default pose"
-        return "lockstep" if self.s.lockstep else "commanded"
+        return "lockstep" if self.settings.lockstep else "commanded"
 
     def _diagnostics(self, now: float) -> None:
         if now - self.diag_wall0 < DIAG_PERIOD_S:
@@ -428,7 +436,7 @@ class SimNode(Node):
             "mode": mode,
             "damping_reason": reason,
             "real_time_factor": f"{self.achieved_rtf:.4f}",
-            "target_real_time_factor": "lockstep" if self.s.lockstep else f"{self.s.real_time_factor:g}",
+            "target_real_time_factor": "lockstep" if self.settings.lockstep else f"{self.settings.real_time_factor:g}",
             "step_time_ms": f"{step_ms:.4f}",
             "rejected_commands": str(rejected),
             "accepted_commands": str(self.accepted),
@@ -449,8 +457,8 @@ class SimNode(Node):
 
     def _run(self) -> None:
         """Free-running (paced against a monotonic deadline, or flat out) or lockstep."""
-        groups_per_control = round(self.s.control_dt / self.s.group_dt)
-        period = self.s.group_dt / self.s.real_time_factor if self.s.real_time_factor > 0 else 0.0
+        groups_per_control = round(self.settings.control_dt / self.settings.group_dt)
+        period = self.settings.group_dt / self.settings.real_time_factor if self.settings.real_time_factor > 0 else 0.0
         deadline = time.monotonic()
         idle_until = 0.0
         while rclpy.ok() and not self.stop.is_set():
@@ -459,7 +467,7 @@ class SimNode(Node):
             if self.paused:
                 time.sleep(0.01)
                 continue
-            if self.s.lockstep:
+            if self.settings.lockstep:
                 if not self.lockstep_event.wait(0.05):
                     if time.monotonic() >= idle_until:
                         idle_until = time.monotonic() + LOCKSTEP_IDLE_S
