@@ -10,6 +10,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml", f"{package_name}/robot.yaml"]),
+        # The default design for RViz and robot_state_publisher (regenerate: see urdf/README.md).
+        (f"share/{package_name}/urdf", ["urdf/wow_orin.urdf", "urdf/README.md"]),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

@@ -117,3 +117,11 @@ def test_cli_summary_json_fields(model_cli: str) -> None:
         assert key in s
     assert [j["name"] for j in s["joints"]] == SPEC.joint_names
     assert (s["thigh_m"], s["shin_m"]) == NOMINAL
+
+
+def test_installed_urdf_is_the_generators_nominal_design() -> None:
+    from pathlib import Path
+
+    committed = Path(__file__).resolve().parents[1] / "urdf" / "wow_orin.urdf"
+    assert committed.read_text() == build_urdf(*NOMINAL), (
+        "urdf/wow_orin.urdf is stale: regenerate it (urdf/README.md)")
