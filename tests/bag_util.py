@@ -73,6 +73,41 @@ class Proc:
             self.p.wait()
 
 
+def signals_held(pid: int, timeout: float = 20.0) -> None:
+    """Wait until process `pid` catches SIGTERM (Python leaves it at the default): the
+    entry point's hold_signals() has run, and the heavy imports are still ahead. A signal
+    sent now lands in the start-up on every machine, however loaded."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            status = Path(f"/proc/{pid}/status").read_text()
+        except OSError:
+            return  # already gone: the caller sees its exit code
+        caught = int(next(ln.split()[1] for ln in status.splitlines() if ln.startswith("SigCgt:")), 16)
+        if caught >> (signal.SIGTERM - 1) & 1:
+            return
+        time.sleep(0.005)
+    raise AssertionError(f"process {pid} never held SIGTERM")
+
+
+def good_bag(path: Path, n: int = 60, compression: str = "zstd", chunk_bytes: int = 10_000) -> Path:
+    """A complete bag of n JointState + n Imu messages (several chunks), closed."""
+    from bag_messages import FACTORIES
+    from rclpy.serialization import serialize_message
+
+    from wow_orin_bringup.bag_writer import BagWriter
+
+    bag = BagWriter(path, compression=compression, chunk_bytes=chunk_bytes)
+    bag.add_topic("/joint_states", "sensor_msgs/msg/JointState", [])
+    bag.add_topic("/imu/data", "sensor_msgs/msg/Imu", [])
+    for i in range(n):
+        for topic, make in FACTORIES.items():
+            bag.write(topic, 10**18 + i * 5_000_000, 10**18 + i * 5_000_000 - 1000,
+                      serialize_message(make(i)))
+    bag.close()
+    return path
+
+
 def record(args: list[str], env: dict[str, str], logdir: Path, name: str = "record") -> Proc:
     return Proc([str(BIN / "record"), "--status-interval", "0.5", *args], env, logdir, name)
 
