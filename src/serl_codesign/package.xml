@@ -9,6 +9,12 @@
   <exec_depend>wow_orin_description</exec_depend>
   <exec_depend>wow_orin_sim</exec_depend>
   <exec_depend>wow_orin_policy</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <!-- pip: torch -->
+  <!-- pip: rsl-rl-lib -->
+  <!-- pip: tensordict -->
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

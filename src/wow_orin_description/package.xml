@@ -7,6 +7,8 @@
   <maintainer email="dev@wow-orin.org">Wow Orin developers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-mujoco-pip</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

@@ -15,6 +15,12 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <!-- pip: torch -->
+  <!-- pip: safetensors -->
+  <!-- pip: filterpy -->
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>
