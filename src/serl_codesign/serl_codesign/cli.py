@@ -61,6 +61,16 @@ def _finetune(a: argparse.Namespace) -> int:
     return 0
 
 
+def _replicate(a: argparse.Namespace) -> int:
+    from serl_codesign.replication import replicate
+
+    seeds = [int(x) for x in a.seeds.split(",") if x.strip()]
+    if not seeds or len(set(seeds)) != len(seeds) or min(seeds) < 0:
+        raise ValueError(f"--seeds must be distinct non-negative integers, got {a.seeds[:40]!r}")
+    print(json.dumps(replicate(a.task, a.preset, seeds, Path(a.out))["spread_m"]))
+    return 0
+
+
 def _bundle(a: argparse.Namespace) -> int:
     from serl_codesign.bundle import make_bundle
 
@@ -125,6 +135,13 @@ def main(argv: list[str] | None = None) -> int:
     f.add_argument("--out", required=True, help="output folder (student.pt, distill_metrics.json)")
     f.add_argument("--learning-rate", type=float, default=1e-4)
     f.set_defaults(func=_finetune)
+    r = sub.add_parser("replicate", help="evolve + sweep + evaluate over several seeds; OUT/replication.json")
+    r.add_argument("--task", choices=("locomotion", "max_velocity"), default="locomotion",
+                   help="task (default %(default)s)")
+    r.add_argument("--preset", choices=("paper", "cpu", "smoke"), default="cpu", help="preset (default %(default)s)")
+    r.add_argument("--seeds", default="0,1,2", help="comma-separated seeds (default %(default)s)")
+    r.add_argument("--out", required=True, help="OUT/seed<k>/ per run; a rerun skips finished steps")
+    r.set_defaults(func=_replicate)
     b = sub.add_parser("bundle", help="write the design bundle (SPEC §6) for the runtime nodes")
     b.add_argument("--run", required=True)
     b.add_argument("--out", required=True)
