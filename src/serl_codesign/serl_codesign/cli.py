@@ -142,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--seeds", default="0,1,2", help="comma-separated seeds (default %(default)s)")
     r.add_argument("--out", required=True, help="OUT/seed<k>/ per run; a rerun skips finished steps")
     r.set_defaults(func=_replicate)
-    b = sub.add_parser("bundle", help="write the design bundle (SPEC §6) for the runtime nodes")
+    b = sub.add_parser("bundle", help="write the design bundle (docs/bundle.md) for the runtime nodes")
     b.add_argument("--run", required=True)
     b.add_argument("--out", required=True)
     b.set_defaults(func=_bundle)

@@ -1,4 +1,4 @@
-"""SERL genetic algorithm over leg lengths (paper Algorithm 1, SPEC §5).
+"""SERL genetic algorithm over leg lengths (paper Algorithm 1; docs/serl.md#the-genetic-algorithm).
 
 Pure numpy and seedable: every random draw goes through one ``numpy.random.Generator`` so a
 run is reproducible from its seed, and a resumed run (``state_dict``/``load_state_dict``)

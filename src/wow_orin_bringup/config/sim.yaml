@@ -1,4 +1,4 @@
-# wow_orin_sim sim_node parameters (SPEC §4). Leg lengths come from `bundle` when it is set;
+# wow_orin_sim sim_node parameters (docs/interfaces.md#sim_node-parameters). Leg lengths come from `bundle` when it is set;
 # thigh/shin are used only with an empty bundle.
 sim_node:
   ros__parameters:

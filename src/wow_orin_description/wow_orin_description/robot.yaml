@@ -1,4 +1,4 @@
-# Wow Orin: the one source of truth for the robot (SPEC §3). Loaded by
+# Wow Orin: the one source of truth for the robot (docs/robot.md#the-joint-table). Loaded by
 # wow_orin_description.robot.load_robot(); every other package reads it from there.
 a1:
   gear_ratio: 9.1          # A1 internal planetary gear, rotor -> output

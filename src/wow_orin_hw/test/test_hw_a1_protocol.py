@@ -1,4 +1,4 @@
-"""The A1 codec against ../shared/a1_vectors.txt, byte for byte, plus clamping and fuzzing."""
+"""The A1 codec against the vendor vectors (test/data/a1_vectors.txt) byte for byte, clamping, fuzzing."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
 from wow_orin_hw.a1_protocol import (
     BROADCAST_ID,
     FEEDBACK_SIZE,
@@ -178,14 +179,14 @@ def test_fuzz_mutated_packets_raise_the_typed_error(flips: list[tuple[int, int]]
 def test_specific_errors() -> None:
     good = _valid_feedback()
     with pytest.raises(PacketLengthError):
-        MotorFeedback.unpack(good[:67])  # the short reply of a1_protocol.md
+        MotorFeedback.unpack(good[:67])  # the short reply of docs/a1_protocol.md
     with pytest.raises(HeaderError):
         MotorFeedback.unpack(b"\xfd" + good[1:])
     with pytest.raises(CrcError):
         MotorFeedback.unpack(good[:10] + bytes((good[10] ^ 1,)) + good[11:])
     with pytest.raises(PacketLengthError):
         MotorFeedback.unpack("not bytes")  # type: ignore[arg-type]
-    # Bytes 72-73 are outside the CRC (a1_protocol.md): a change there stays valid.
+    # Bytes 72-73 are outside the CRC (docs/a1_protocol.md#crc): a change there stays valid.
     assert MotorFeedback.unpack(good[:72] + b"\x01\x02" + good[74:]).f_error == 1
 
 

@@ -41,7 +41,7 @@ static void crc_init(void) {
 }
 
 /* STM32 hardware CRC: little-endian 32-bit words, each fed most significant byte first,
- * polynomial 0x04C11DB7, init 0xFFFFFFFF, no reflection, no final xor (a1_protocol.md). */
+ * polynomial 0x04C11DB7, init 0xFFFFFFFF, no reflection, no final xor (docs/a1_protocol.md#crc). */
 static uint32_t crc32_core(const uint8_t *p, int words) {
     uint32_t crc = 0xFFFFFFFFu;
     for (int w = 0; w < words; w++, p += 4) {

@@ -2,7 +2,7 @@
 
 Values here are in the packet's own units: rotor side of the A1's 9.1 gear, protocol
 stiffness/damping (see `units.py` for the conversion from the motor output and the joint).
-The layout and CRC follow ../shared/a1_protocol.md. Encoding truncates toward zero like
+The layout and CRC follow docs/a1_protocol.md. Encoding truncates toward zero like
 the vendor SDK (so its byte vectors are reproduced exactly) but clamps first, so an
 out-of-range value saturates instead of wrapping. Every malformed packet raises a
 subclass of `A1ProtocolError` (a `ValueError`), never anything else.

@@ -16,9 +16,9 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 from mujoco import rollout
-from wow_orin_description.mjcf import ModelOptions, build_mjcf
 
 from wow_orin_description import load_robot
+from wow_orin_description.mjcf import ModelOptions, build_mjcf
 from wow_orin_sim.config import EngineConfig
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -108,7 +108,7 @@ class BatchedEngine:
         self.motor_strength = np.ones((n, nu))
         self.kp_scale = np.ones((n, nu))
         self.damping_scale = np.ones(n)
-        # Damped safe state per robot: actuator stiffness 0, damping kept (SPEC §4 safety).
+        # Damped safe state per robot: actuator stiffness 0, damping kept (docs/physics.md#damping-mode).
         self.damping_mode = np.zeros(n, dtype=bool)
         self.set_designs(designs)
 

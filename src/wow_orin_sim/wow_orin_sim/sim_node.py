@@ -1,4 +1,4 @@
-"""`ros2 run wow_orin_sim sim_node`: one Wow Orin in MuJoCo on the SPEC §4 topics.
+"""`ros2 run wow_orin_sim sim_node`: one Wow Orin in MuJoCo on the topics of docs/interfaces.md#topics.
 
 The node runs the batched engine with N = 1 and an engine control period of one publish
 period (1 / `publish_rate`, 5 ms): every engine step is one "physics step group" after which
@@ -87,7 +87,7 @@ class Settings:
 
 
 def read_bundle(path: str) -> tuple[float, float]:
-    """Leg lengths from a design bundle's design.json (SPEC §6), errors naming file and field."""
+    """Leg lengths from a design bundle's design.json (docs/bundle.md#designjson), errors naming file and field."""
     f = Path(path) / "design.json"
     if not Path(path).is_dir():
         raise ParameterError(f"bundle: {path!r} is not a directory")
