@@ -40,6 +40,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from wow_orin_hw import a1_protocol, bus, transport
 from wow_orin_hw.a1_protocol import (
     COMMAND_SIZE,
     FEEDBACK_SIZE,
@@ -53,8 +54,6 @@ from wow_orin_hw.a1_protocol import (
 from wow_orin_hw.config import load_bus_map
 from wow_orin_hw.driver import A1Driver
 from wow_orin_hw.realtime import CpuLatencyHold
-
-from wow_orin_hw import a1_protocol, bus, transport
 
 BAUD = 4_800_000
 MOTORS_PER_BUS = 3

@@ -19,7 +19,7 @@ setup(
     zip_safe=False,
     entry_points={
         "console_scripts": [
-            "hw_node = wow_orin_hw.hw_node:main",
+            "hw_node = wow_orin_hw.entry:hw_node",
             "a1_emulator = wow_orin_hw.emulator:main",
         ],
     },

@@ -51,8 +51,20 @@ def domain_env(key: str) -> dict[str, str]:
 
 
 class Rig:
+    """hw_node against emulated motors, and a client node.
+
+    emulator: "process" (the a1_emulator executable, ptys), "node" (inside hw_node,
+    emulate:=true, e.g. python-can virtual) or "test" (this process: `self.emu`, which can
+    also unplug a bus). `control`: motor states/faults in effect before hw_node starts.
+    `node_cmd` replaces the installed executable (e.g. a fault-injecting wrapper);
+    `client=False` skips the rclpy client (signals at start-up).
+    """
+
     def __init__(self, tmp: Path, env: dict[str, str], busmap: dict[str, Any],
-                 params: dict[str, Any], emulator_process: bool) -> None:
+                 params: dict[str, Any], emulator_process: bool = True, *,
+                 emulator: str | None = None, control: dict[str, dict[str, Any]] | None = None,
+                 node_cmd: list[str] | None = None, client: bool = True) -> None:
+        emulator = emulator or ("process" if emulator_process else "node")
         self.tmp = tmp
         self.env = env
         self.busmap = busmap
@@ -61,25 +73,41 @@ class Rig:
         self.control_seq = 0
         self.procs: list[subprocess.Popen] = []
         self.logs: list[Path] = []
+        self.emu = None
+        self.ctx = None
         (tmp / "bus.yaml").write_text(yaml.safe_dump(busmap))
-        self.write_control({})
+        self.write_control(self.frozen(control or {}))
         node_bus = tmp / "bus.yaml"
-        if emulator_process:
+        if emulator == "process":
             node_bus = tmp / "host_bus.yaml"
             self._spawn("emulator", [installed_exe("a1_emulator"), "--bus-config",
                                      str(tmp / "bus.yaml"), "--write-bus-config",
                                      str(node_bus), "--state-file", str(self.state_file),
                                      "--control-file", str(self.control_file), "--frozen"])
             self._until_file(node_bus)
+            seq = self.control_seq
+            self._until(lambda: self.emu_state()["control_seq"] == seq, "emulator control")
+        elif emulator == "test":
+            from wow_orin_hw.config import parse_bus_map
+            from wow_orin_hw.emulator import Emulator
+
+            self.emu = Emulator(parse_bus_map(busmap), str(self.state_file),
+                                str(self.control_file), frozen=True).start()
+            node_bus = tmp / "host_bus.yaml"
+            self.emu.host_bus_map().dump(node_bus)
         else:
             params = {**params, "emulate": True, "emulator_state_file": str(self.state_file),
                       "emulator_control_file": str(self.control_file)}
         params = {"bus_config": str(node_bus), **params}
-        args = [installed_exe("hw_node"), "--ros-args"]
+        args = [*(node_cmd or [installed_exe("hw_node")]), "--ros-args"]
         for k, v in params.items():
             args += ["-p", f"{k}:={json.dumps(v) if isinstance(v, bool | list) else v}"]
         self._spawn("hw_node", args)
+        self.node_proc = self.procs[-1]
+        if client:
+            self._client()
 
+    def _client(self) -> None:
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx)
         self.node = rclpy.create_node("hw_test_client", context=self.ctx)
@@ -108,6 +136,48 @@ class Rig:
         self.procs.append(subprocess.Popen(args, env=self.env, stdout=log.open("w"),
                                            stderr=subprocess.STDOUT))
 
+    def _until(self, pred: Callable[[], bool], what: str, timeout: float = 30.0) -> None:
+        end = time.monotonic() + timeout
+        while not pred():
+            if time.monotonic() > end:
+                raise AssertionError(f"timed out waiting for {what}\n{self.log_text()}")
+            time.sleep(0.02)
+
+    def node_log(self) -> str:
+        return (self.tmp / "hw_node.log").read_text()
+
+    def end_node(self, sig: int | None, timeout: float = 20.0) -> tuple[int, str]:
+        """Signal hw_node (None: only wait) and return its exit code and output."""
+        if sig is not None:
+            self.node_proc.send_signal(sig)
+        try:
+            self.node_proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.node_proc.kill()
+            self.node_proc.wait()
+            raise AssertionError(f"hw_node did not exit within {timeout} s\n{self.log_text()}") from None
+        return self.node_proc.returncode, self.node_log()
+
+    def last_packets(self, keys: list[str] | None = None, timeout: float = 10.0) -> dict[str, str]:
+        """After hw_node exited: per motor its last commands as letters (oldest first):
+        A active (FOC, K_P > 0), D damping (FOC, K_P = 0, K_W > 0), Z zero-gain FOC, I idle.
+        Waits until the state file holds the final idle packets (it is written every 20 ms)."""
+        keys = keys or self.motor_keys()
+
+        def pattern(m: dict[str, Any]) -> str:
+            return "".join(packet_letter(c) for c in m["history"])
+
+        def settled() -> bool:
+            m = self.emu_state()["motors"]
+            return all(pattern(m[k]).endswith("I") or not m[k]["history"] for k in keys)
+
+        end = time.monotonic() + timeout
+        while not settled() and time.monotonic() < end:
+            time.sleep(0.05)
+        time.sleep(0.1)  # one more state write: nothing came after the idle packets
+        m = self.emu_state()["motors"]
+        return {k: pattern(m[k]) for k in keys}
+
     def _until_file(self, path: Path, timeout: float = 30.0) -> None:
         end = time.monotonic() + timeout
         while not path.exists():
@@ -129,9 +199,12 @@ class Rig:
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()
-        self.node.destroy_node()
-        self.ex.shutdown()
-        rclpy.shutdown(context=self.ctx)
+        if self.emu is not None:
+            self.emu.stop()
+        if self.ctx is not None:
+            self.node.destroy_node()
+            self.ex.shutdown()
+            rclpy.shutdown(context=self.ctx)
 
     # --- ROS ---------------------------------------------------------------------------
     def _on_js(self, msg: JointState) -> None:
@@ -207,10 +280,12 @@ class Rig:
         tmp.write_text(json.dumps({"seq": self.control_seq, "motors": motors}))
         os.replace(tmp, self.control_file)
 
+    def frozen(self, motors: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+        return {k: {"frozen": True, **motors.get(k, {})} for k in self.motor_keys()}
+
     def set_control(self, motors: dict[str, dict[str, Any]]) -> None:
         """Apply faults / states (all motors frozen) and wait until the emulator has them."""
-        motors = {k: {"frozen": True, **motors.get(k, {})} for k in self.motor_keys()}
-        self.write_control(motors)
+        self.write_control(self.frozen(motors))
         seq = self.control_seq
         self.wait(lambda: self.emu_state()["control_seq"] == seq, 30.0, "emulator control")
 
@@ -224,10 +299,13 @@ class Rig:
         return [f"{b['name']}/{m['id']}" for b in self.busmap["buses"] for m in b["motors"]]
 
     def joint_map(self) -> dict[str, tuple[str, int, float]]:
-        """joint -> (emulator motor key, direction, offset)."""
-        return {m["joint"]: (f"{b['name']}/{m['id']}", m.get("direction", 1),
-                             m.get("offset", 0.0))
-                for b in self.busmap["buses"] for m in b["motors"]}
+        return joint_map(self.busmap)
+
+
+def joint_map(busmap: dict[str, Any]) -> dict[str, tuple[str, int, float]]:
+    """joint -> (emulator motor key, direction, offset)."""
+    return {m["joint"]: (f"{b['name']}/{m['id']}", m.get("direction", 1), m.get("offset", 0.0))
+            for b in busmap["buses"] for m in b["motors"]}
 
 
 def expected_rotor(joint: str, direction: int, offset: float, q: float, dq: float,
@@ -237,6 +315,16 @@ def expected_rotor(joint: str, direction: int, offset: float, q: float, dq: floa
     return {"q": GEAR * (direction * r * q + offset), "dq": GEAR * direction * r * dq,
             "tau": direction * tau / r / GEAR, "kp": kp / r**2 / GEAR**2 / 26.07,
             "kd": kd / r**2 / GEAR**2 * 100.0}
+
+
+def packet_letter(c: dict[str, float]) -> str:
+    """A: active (FOC, K_P > 0), D: damping (FOC, K_P = 0, K_W > 0), Z: FOC without gains,
+    I: idle (mode 0)."""
+    if c["mode"] == 0:
+        return "I"
+    if c["kp"] > 0:
+        return "A"
+    return "D" if c["kd"] > 0 else "Z"
 
 
 QUANTUM = {"q": 6.2832 / 16384, "dq": 1 / 128, "tau": 1 / 256, "kp": 1 / 2048, "kd": 1 / 1024}

@@ -7,15 +7,15 @@ import tty
 import uuid
 
 import pytest
+
+from wow_orin_description import load_robot
+from wow_orin_hw import bus, transport
 from wow_orin_hw.a1_protocol import MODE_FOC, MotorCommand, MotorFeedback
 from wow_orin_hw.bus import BusWorker
 from wow_orin_hw.config import load_bus_map, parse_bus_map
 from wow_orin_hw.driver import A1Driver
 from wow_orin_hw.emulator import Emulator
 from wow_orin_hw.transport import CanTransport, FdTransport, TransportError
-
-from wow_orin_description import load_robot
-from wow_orin_hw import bus, transport
 
 SPEC = load_robot()
 N = SPEC.num_joints

@@ -8,9 +8,9 @@ import os
 import pytest
 import yaml
 from hw_harness import GEAR, SPEC, Rig, domain_env, expected_rotor, matches
-from wow_orin_hw.config import DEFAULT_BUS_MAP
 
 from wow_orin_hw import realtime
+from wow_orin_hw.config import DEFAULT_BUS_MAP
 
 KP_SCALE = 2048
 

@@ -6,6 +6,7 @@ import struct
 from pathlib import Path
 
 import pytest
+
 from wow_orin_hw.realtime import DEVICE, CpuLatencyHold
 
 

@@ -8,14 +8,14 @@ import pytest
 import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
+from wow_orin_description import load_robot
 from wow_orin_hw.a1_protocol import MotorCommand, MotorFeedback
 from wow_orin_hw.calibration import compute_offsets, write_offsets
 from wow_orin_hw.config import ConfigError, load_bus_map, load_offsets, parse_bus_map
 from wow_orin_hw.safety import Mode, MotorHealth, Safety, SafetyConfig
 from wow_orin_hw.transmission import JointDrive
 from wow_orin_hw.units import rotor_gains_to_output
-
-from wow_orin_description import load_robot
 
 SPEC = load_robot()
 GEAR = SPEC.a1.gear_ratio

@@ -361,8 +361,9 @@ class BusSet:
                 self._results[i] = fn(*args)
             except Exception as e:  # noqa: BLE001 - a bus thread must never die silently
                 self._results[i] = None
-                for st in w.stats.values():
-                    st.last_error = f"bus thread error: {e!r}"
+                for st in w.stats.values():  # a failed cycle for every motor: safety sees it
+                    st.consecutive_failures += 1
+                    st.last_error = f"bus thread error: {type(e).__name__}: {str(e)[:80]}"
             now = clock()
             w.thread_cpu_s = now - t_prev  # everything since the last cycle, wake-up included
             t_prev = now

@@ -10,20 +10,27 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import reprlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import yaml
-from wow_orin_description.robot import RobotSpec
 
 from wow_orin_description import load_robot
+from wow_orin_description.robot import RobotSpec
 from wow_orin_hw.a1_protocol import MOTOR_IDS
 
 TRANSPORTS = ("serial", "can")
 DEFAULT_BAUD = 4_800_000
 MAX_MOTORS_PER_BUS = 3
 DEFAULT_BUS_MAP = Path(__file__).with_name("buses.yaml")
+MAX_FILE_BYTES = 1 << 20  # a bus map or calibration file is a few hundred bytes
+
+_short = reprlib.Repr()
+_short.maxstring = _short.maxother = 60
+_short.maxlist = _short.maxdict = 10
+_r = _short.repr  # error messages never format an untrusted value whole
 
 
 class ConfigError(ValueError):
@@ -112,7 +119,7 @@ def _get(d: dict, key: str, kind: type, default: Any, source: str, where: str) -
     v = d[key]
     if kind is float and isinstance(v, int | float) and not isinstance(v, bool):
         if not math.isfinite(v):
-            raise _err(source, f"{where}.{key}", f"must be finite, got {v!r}")
+            raise _err(source, f"{where}.{key}", f"must be finite, got {_r(v)}")
         return float(v)
     if kind is int and isinstance(v, int) and not isinstance(v, bool):
         return v
@@ -120,7 +127,7 @@ def _get(d: dict, key: str, kind: type, default: Any, source: str, where: str) -
         return v
     if kind is str and isinstance(v, str):
         return v
-    raise _err(source, f"{where}.{key}", f"expected {kind.__name__}, got {v!r}")
+    raise _err(source, f"{where}.{key}", f"expected {kind.__name__}, got {_r(v)}")
 
 
 _REQUIRED = object()
@@ -142,15 +149,15 @@ def parse_bus_map(raw: Any, source: str = "<dict>", spec: RobotSpec | None = Non
             raise _err(source, where, "expected a mapping")
         unknown = set(b) - _BUS_KEYS
         if unknown:
-            raise _err(source, where, f"unknown field(s) {sorted(unknown)}")
+            raise _err(source, where, f"unknown field(s) {_r(sorted(map(str, unknown)))}")
         name = _get(b, "name", str, _REQUIRED, source, where)
-        where = f"buses[{i}] ({name})"
+        where = f"buses[{i}] ({_r(name)})"
         if name in names:
             raise _err(source, where, "duplicate bus name")
         names.add(name)
         transport = _get(b, "transport", str, _REQUIRED, source, where)
         if transport not in TRANSPORTS:
-            raise _err(source, f"{where}.transport", f"{transport!r} not one of {TRANSPORTS}")
+            raise _err(source, f"{where}.transport", f"{_r(transport)} not one of {TRANSPORTS}")
         kw: dict[str, Any] = {
             "port": _get(b, "port", str, "", source, where),
             "baudrate": _get(b, "baudrate", int, DEFAULT_BAUD, source, where),
@@ -168,7 +175,7 @@ def parse_bus_map(raw: Any, source: str = "<dict>", spec: RobotSpec | None = Non
             raise _err(source, f"{where}.channel", "a CAN bus needs a channel")
         for k in ("tx_id", "rx_id"):
             if not 0 <= kw[k] <= 0x7FF:
-                raise _err(source, f"{where}.{k}", f"11-bit CAN id expected, got {kw[k]:#x}")
+                raise _err(source, f"{where}.{k}", f"11-bit CAN id expected, got {_r(kw[k])}")
         if kw["tx_id"] == kw["rx_id"]:
             raise _err(source, where, "tx_id and rx_id must differ")
         if not 0 < kw["reply_timeout_s"] <= 1.0:
@@ -190,7 +197,7 @@ def parse_bus_map(raw: Any, source: str = "<dict>", spec: RobotSpec | None = Non
                 raise _err(source, mw, "expected a mapping")
             unknown = set(m) - _MOTOR_KEYS
             if unknown:
-                raise _err(source, mw, f"unknown field(s) {sorted(unknown)}")
+                raise _err(source, mw, f"unknown field(s) {_r(sorted(map(str, unknown)))}")
             mc = MotorConfig(
                 id=_get(m, "id", int, _REQUIRED, source, mw),
                 joint=_get(m, "joint", str, _REQUIRED, source, mw),
@@ -198,17 +205,17 @@ def parse_bus_map(raw: Any, source: str = "<dict>", spec: RobotSpec | None = Non
                 offset=_get(m, "offset", float, 0.0, source, mw),
             )
             if mc.id not in MOTOR_IDS:
-                raise _err(source, f"{mw}.id", f"{mc.id} not one of {MOTOR_IDS}")
+                raise _err(source, f"{mw}.id", f"{_r(mc.id)} not one of {MOTOR_IDS}")
             if any(o.id == mc.id for o in motors):
                 raise _err(source, f"{mw}.id", f"duplicate motor id {mc.id} on this bus")
             if mc.joint not in spec.joint_names:
                 raise _err(source, f"{mw}.joint",
-                           f"{mc.joint!r} is not an actuated joint {spec.joint_names}")
+                           f"{_r(mc.joint)} is not an actuated joint {spec.joint_names}")
             if mc.joint in seen_joints:
                 raise _err(source, f"{mw}.joint",
-                           f"{mc.joint} already mapped on {seen_joints[mc.joint]}")
+                           f"{mc.joint} already mapped on {_r(seen_joints[mc.joint])}")
             if mc.direction not in (1, -1):
-                raise _err(source, f"{mw}.direction", f"must be 1 or -1, got {mc.direction}")
+                raise _err(source, f"{mw}.direction", f"must be 1 or -1, got {_r(mc.direction)}")
             seen_joints[mc.joint] = name
             motors.append(mc)
         buses.append(BusConfig(name=name, transport=transport, motors=tuple(motors), **kw))
@@ -217,7 +224,7 @@ def parse_bus_map(raw: Any, source: str = "<dict>", spec: RobotSpec | None = Non
         raise _err(source, "buses", f"joints without a motor: {missing}")
     polling = raw.get("polling", "threads")
     if polling not in POLLING:
-        raise _err(source, "polling", f"{polling!r} not one of {POLLING}")
+        raise _err(source, "polling", f"{_r(polling)} not one of {POLLING}")
     extra = {k: v for k, v in raw.items() if k not in ("buses", "polling")}
     return BusMap(buses=tuple(buses), source=source, polling=polling, extra=extra)
 
@@ -225,31 +232,38 @@ def parse_bus_map(raw: Any, source: str = "<dict>", spec: RobotSpec | None = Non
 def load_bus_map(path: str | Path | None = None, spec: RobotSpec | None = None) -> BusMap:
     """Read and validate a bus map file (default: the one shipped with the package)."""
     p = Path(path) if path else DEFAULT_BUS_MAP
+    return parse_bus_map(_read_yaml(p, "bus map"), str(p), spec)
+
+
+def _read_yaml(p: Path, what: str) -> Any:
+    """A small YAML file, size-capped; any failure is one ConfigError line."""
     try:
-        raw = yaml.safe_load(p.read_text())
+        with open(p, "rb") as f:
+            text = f.read(MAX_FILE_BYTES + 1)
     except OSError as e:
-        raise ConfigError(f"{p}: cannot read: {e.strerror or e}") from None
-    except yaml.YAMLError as e:
-        raise ConfigError(f"{p}: not valid YAML: {e}") from None
-    return parse_bus_map(raw, str(p), spec)
+        raise ConfigError(f"{p}: cannot read {what}: {e.strerror or type(e).__name__}") from None
+    if len(text) > MAX_FILE_BYTES:
+        raise ConfigError(f"{p}: {what} larger than {MAX_FILE_BYTES} bytes")
+    try:
+        return yaml.safe_load(text)
+    except (yaml.YAMLError, ValueError, RecursionError) as e:
+        first = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise ConfigError(f"{p}: {what} is not valid YAML ({_r(first)})") from None
 
 
 def load_offsets(path: str | Path, spec: RobotSpec | None = None) -> dict[str, float]:
     """Read a calibration file written by `calibration.write_offsets`."""
     spec = spec or load_robot()
     p = Path(path)
-    try:
-        raw = yaml.safe_load(p.read_text())
-    except (OSError, yaml.YAMLError) as e:
-        raise ConfigError(f"{p}: cannot read calibration: {e}") from None
+    raw = _read_yaml(p, "calibration")
     offsets = raw.get("offsets") if isinstance(raw, dict) else None
     if not isinstance(offsets, dict):
         raise ConfigError(f"{p}: offsets: expected a mapping joint -> offset (rad)")
     out: dict[str, float] = {}
     for k, v in offsets.items():
         if k not in spec.joint_names:
-            raise ConfigError(f"{p}: offsets.{k}: not an actuated joint")
+            raise ConfigError(f"{p}: offsets.{_r(k)}: not an actuated joint")
         if not isinstance(v, int | float) or isinstance(v, bool) or not math.isfinite(v):
-            raise ConfigError(f"{p}: offsets.{k}: expected a finite number, got {v!r}")
+            raise ConfigError(f"{p}: offsets.{_r(k)}: expected a finite number, got {_r(v)}")
         out[k] = float(v)
     return out

@@ -11,9 +11,8 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from wow_orin_description.robot import RobotSpec
-
 from wow_orin_description import load_robot
+from wow_orin_description.robot import RobotSpec
 from wow_orin_hw.a1_protocol import (
     DQ_SCALE,
     MODE_FOC,

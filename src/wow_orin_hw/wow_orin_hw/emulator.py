@@ -14,15 +14,21 @@ Control file: {"seq": n, "motors": {"bus0/1": {"drop_every": 3, "crc_every": 0,
 "short_every": 0, "delay_s": 0.0, "overheat": false, "temperature": 30,
 "disconnected": false, "q_r": 1.0, "dq_r": 0.0, "frozen": true}}}. It is re-read when
 its `seq` changes; a motor not listed has no faults. `seq` is echoed as `control_seq` in the
-state once applied.
+state once applied. A control file that cannot be used (not JSON, a wrong type, a NaN, an
+unknown field or motor) changes nothing: the previous faults stay, the error is reported
+once on stderr and kept in the state as `control_error`, and every bus keeps answering.
 """
 
 from __future__ import annotations
 
 import argparse
+import collections
 import json
+import math
 import os
+import reprlib
 import signal
+import sys
 import threading
 import time
 import tty
@@ -44,7 +50,23 @@ from wow_orin_hw.config import BusConfig, BusMap, load_bus_map
 from wow_orin_hw.transport import CanTransport, FdTransport, Transport, TransportError
 from wow_orin_hw.units import KD_FACTOR, KP_FACTOR
 
-SHORT_REPLY = 67  # the field failure in a1_protocol.md
+SHORT_REPLY = 67  # the field failure of docs/a1_protocol.md#behaviour-worth-knowing
+HISTORY = 32  # commands per motor kept in the state (tests read the last packets)
+MAX_CONTROL_BYTES = 1 << 20
+MAX_DELAY_S = 1.0
+MAX_Q_R = 1e5  # rad at the rotor (the reply's position field spans about +-8e5)
+MAX_DQ_R = 250.0  # rad/s at the rotor (the speed field spans +-256)
+
+_short = reprlib.Repr()
+_short.maxstring = _short.maxother = 40
+
+
+class ControlError(ValueError):
+    """A control file that cannot be applied (the message names the field)."""
+
+
+def _report(what: str) -> None:
+    print(f"a1_emulator: {what}", file=sys.stderr, flush=True)
 
 
 @dataclass
@@ -79,6 +101,8 @@ class EmulatedMotor:
     corrupted: int = 0
     shortened: int = 0
     last_command: dict[str, Any] = field(default_factory=dict)
+    first_stiff: dict[str, Any] | None = None  # the first FOC command with K_P > 0
+    history: collections.deque = field(default_factory=lambda: collections.deque(maxlen=HISTORY))
     _last_t: float = 0.0
     _cmd: MotorCommand | None = None
 
@@ -117,6 +141,9 @@ class EmulatedMotor:
         self.commands += 1
         self.last_command = {"mode": cmd.mode, "tau": cmd.tau, "dq": cmd.dq, "q": cmd.q,
                              "kp": cmd.kp, "kd": cmd.kd}
+        self.history.append(self.last_command)
+        if self.first_stiff is None and cmd.mode == MODE_FOC and cmd.kp > 0.0:
+            self.first_stiff = self.last_command
         self.advance(now)
         self._cmd = cmd
         self.tau_r = self._torque(cmd)
@@ -139,8 +166,18 @@ class EmulatedMotor:
     def snapshot(self) -> dict[str, Any]:
         return {"commands": self.commands, "replies": self.replies, "dropped": self.dropped,
                 "corrupted": self.corrupted, "shortened": self.shortened,
-                "last_command": self.last_command, "q_r": self.q_r, "dq_r": self.dq_r,
+                "last_command": self.last_command, "first_stiff": self.first_stiff,
+                "history": list(self.history), "q_r": self.q_r, "dq_r": self.dq_r,
                 "tau_r": self.tau_r, "frozen": self.frozen}
+
+
+def _number(v: Any, where: str, lo: float, hi: float, integer: bool = False) -> Any:
+    if isinstance(v, bool) or not isinstance(v, int if integer else int | float):
+        raise ControlError(f"{where}: expected {'an integer' if integer else 'a number'}, "
+                           f"got {_short.repr(v)}")
+    if not (math.isfinite(v) and lo <= v <= hi):
+        raise ControlError(f"{where}: must be a finite value in [{lo:g}, {hi:g}], got {_short.repr(v)}")
+    return v if integer else float(v)
 
 
 class EmulatedBus:
@@ -152,43 +189,54 @@ class EmulatedBus:
         self.transport = transport
         self.motors = motors
         self.bad_commands = 0
+        self.errors = 0  # exceptions while answering (reported once, the thread goes on)
         self.lock = threading.Lock()
         self._stop = threading.Event()
         self.thread = threading.Thread(target=self._run, daemon=True,
                                        name=f"a1-emu-{config.name}")
 
     def _run(self) -> None:
-        tr = self.transport
+        """Serve the line until stopped; an error in one exchange is counted, reported
+        once, and the next command is served as usual (a bus thread must never die)."""
         while not self._stop.is_set():
             try:
-                frame = tr.receive(COMMAND_SIZE, 0.1)
-            except TransportError:
-                if self._stop.wait(0.05):
-                    return
-                continue
-            if not frame:
-                continue
-            try:
-                cmd = MotorCommand.unpack(frame)
-            except A1ProtocolError:
-                self.bad_commands += 1
-                continue
-            if cmd.motor_id == BROADCAST_ID:
-                continue  # broadcast: no reply
-            motor = self.motors.get(cmd.motor_id)
-            if motor is None:
-                continue  # nobody with that id on this line
-            with self.lock:
-                reply = motor.handle(cmd, time.monotonic())
-                delay = motor.faults.delay_s
-            if reply is None:
-                continue
-            if delay > 0.0:
-                time.sleep(delay)
-            try:
-                tr.send(reply)
-            except (TransportError, OSError):
-                pass
+                self._serve_one()
+            except Exception as e:  # noqa: BLE001
+                self.errors += 1
+                if self.errors == 1:
+                    _report(f"bus {self.config.name}: error while answering "
+                            f"({type(e).__name__}: {_short.repr(str(e))}); still serving")
+
+    def _serve_one(self) -> None:
+        tr = self.transport
+        try:
+            frame = tr.receive(COMMAND_SIZE, 0.1)
+        except TransportError:
+            self._stop.wait(0.05)
+            return
+        if not frame:
+            return
+        try:
+            cmd = MotorCommand.unpack(frame)
+        except A1ProtocolError:
+            self.bad_commands += 1
+            return
+        if cmd.motor_id == BROADCAST_ID:
+            return  # broadcast: no reply
+        motor = self.motors.get(cmd.motor_id)
+        if motor is None:
+            return  # nobody with that id on this line
+        with self.lock:
+            reply = motor.handle(cmd, time.monotonic())
+            delay = motor.faults.delay_s
+        if reply is None:
+            return
+        if delay > 0.0:
+            self._stop.wait(delay)
+        try:
+            tr.send(reply)
+        except (TransportError, OSError):
+            pass
 
     def stop(self) -> None:
         self._stop.set()
@@ -204,6 +252,8 @@ class Emulator:
         self.state_file = state_file
         self.control_file = control_file
         self.control_seq = -1
+        self.control_error = ""  # why the current control file was not applied ("" if it was)
+        self.file_error = ""
         self.ports: dict[str, str] = {}
         self._fds: list[int] = []
         self.buses: list[EmulatedBus] = []
@@ -235,27 +285,79 @@ class Emulator:
         return bus.motors[int(mid)]
 
     def start(self) -> Emulator:
+        if self.control_file:
+            self.read_control()  # the faults and states a host meets on its first exchange
         for b in self.buses:
             b.thread.start()
         self._io.start()
         return self
 
-    def apply_control(self, control: dict[str, Any]) -> None:
-        """Set the faults (and optionally frozen states) of every motor."""
-        entries = control.get("motors", {}) if isinstance(control, dict) else {}
+    def unplug(self, bus_name: str) -> None:
+        """A lost bus (an unplugged adapter): its motors stop answering and the host's
+        port fails with I/O errors (the pty's master side closes)."""
+        bus = next(b for b in self.buses if b.config.name == bus_name)
+        bus.stop()
+        bus.thread.join(timeout=1.0)
+        if isinstance(bus.transport, FdTransport):
+            fd = bus.transport.fileno()
+            self._fds.remove(fd)
+            os.close(fd)
+
+    def parse_control(self, control: Any) -> tuple[int, dict[str, tuple[Faults, dict[str, Any]]]]:
+        """Check a whole control document before anything is applied: (seq, per motor key
+        its faults and state overrides). Raises ControlError naming the bad field."""
+        if not isinstance(control, dict):
+            raise ControlError("expected a JSON object")
+        unknown = set(control) - {"seq", "motors"}
+        if unknown:
+            raise ControlError(f"unknown field(s) {_short.repr(sorted(map(str, unknown)))}")
+        seq = control.get("seq", self.control_seq + 1)
+        if not isinstance(seq, int) or isinstance(seq, bool):
+            raise ControlError(f"seq: expected an integer, got {_short.repr(seq)}")
+        entries = control.get("motors", {})
+        if not isinstance(entries, dict):
+            raise ControlError("motors: expected an object of motor keys such as 'bus0/1'")
+        keys = {f"{b.config.name}/{mid}" for b in self.buses for mid in b.motors}
+        out: dict[str, tuple[Faults, dict[str, Any]]] = {}
+        for key, e in entries.items():
+            if key not in keys:
+                raise ControlError(f"motors: {_short.repr(key)} is not a motor of this bus map")
+            if not isinstance(e, dict):
+                raise ControlError(f"motors.{key}: expected an object")
+            faults: dict[str, Any] = {}
+            state: dict[str, Any] = {}
+            for k, v in e.items():
+                where = f"motors.{key}.{_short.repr(k)}"
+                if k in ("drop_every", "crc_every", "short_every"):
+                    faults[k] = _number(v, where, 0, 1_000_000, integer=True)
+                elif k == "delay_s":
+                    faults[k] = _number(v, where, 0.0, MAX_DELAY_S)
+                elif k == "temperature":
+                    faults[k] = int(_number(v, where, -128, 127))
+                elif k in ("overheat", "disconnected", "frozen"):
+                    if not isinstance(v, bool):
+                        raise ControlError(f"{where}: expected true or false, got {_short.repr(v)}")
+                    (state if k == "frozen" else faults)[k] = v
+                elif k == "q_r":
+                    state[k] = _number(v, where, -MAX_Q_R, MAX_Q_R)
+                elif k == "dq_r":
+                    state[k] = _number(v, where, -MAX_DQ_R, MAX_DQ_R)
+                else:
+                    raise ControlError(f"{where}: unknown field")
+            out[key] = (Faults(**faults), state)
+        return seq, out
+
+    def apply_control(self, control: Any) -> None:
+        """Set the faults (and optionally frozen states) of every motor, all or nothing."""
+        seq, parsed = self.parse_control(control)
         for b in self.buses:
             for mid, m in b.motors.items():
-                e = entries.get(f"{b.config.name}/{mid}", {})
+                faults, state = parsed.get(f"{b.config.name}/{mid}", (Faults(), {}))
                 with b.lock:
-                    m.faults = Faults(**{k: v for k, v in e.items()
-                                         if k in Faults.__dataclass_fields__})
-                    if "frozen" in e:
-                        m.frozen = bool(e["frozen"])
-                    if "q_r" in e:
-                        m.q_r = float(e["q_r"])
-                    if "dq_r" in e:
-                        m.dq_r = float(e["dq_r"])
-        self.control_seq = int(control.get("seq", self.control_seq + 1))
+                    m.faults = faults
+                    for k, v in state.items():
+                        setattr(m, k, v)
+        self.control_seq = seq
 
     def state(self) -> dict[str, Any]:
         motors = {}
@@ -263,31 +365,70 @@ class Emulator:
             with b.lock:
                 for mid, m in b.motors.items():
                     motors[f"{b.config.name}/{mid}"] = m.snapshot()
-        return {"control_seq": self.control_seq, "ports": self.ports,
-                "bad_commands": sum(b.bad_commands for b in self.buses), "motors": motors}
+        return {"control_seq": self.control_seq, "control_error": self.control_error,
+                "ports": self.ports, "bad_commands": sum(b.bad_commands for b in self.buses),
+                "errors": sum(b.errors for b in self.buses), "motors": motors}
+
+    def read_control(self) -> None:
+        """Apply the control file if its seq changed; a file that cannot be used is
+        reported once (until it changes into another error or a good file)."""
+        try:
+            with open(self.control_file, "rb") as f:
+                text = f.read(MAX_CONTROL_BYTES + 1)
+        except FileNotFoundError:
+            return  # not written yet
+        except OSError as e:
+            return self._control_failed(f"cannot read: {e.strerror or type(e).__name__}")
+        try:
+            if len(text) > MAX_CONTROL_BYTES:
+                raise ControlError(f"larger than {MAX_CONTROL_BYTES} bytes")
+            try:
+                control = json.loads(text)
+            except (ValueError, RecursionError) as e:
+                raise ControlError(f"not valid JSON ({_short.repr(str(e))})") from None
+            if isinstance(control, dict) and control.get("seq") == self.control_seq \
+                    and not self.control_error:
+                return  # applied already
+            self.apply_control(control)
+        except ControlError as e:
+            return self._control_failed(str(e))
+        self.control_error = ""
+
+    def _control_failed(self, why: str) -> None:
+        if why != self.control_error:
+            _report(f"control file {self.control_file}: {why}; previous faults kept")
+        self.control_error = why
+
+    def write_state(self) -> None:
+        tmp = f"{self.state_file}.tmp"
+        try:
+            Path(tmp).write_text(json.dumps(self.state()))
+            os.replace(tmp, self.state_file)
+        except (OSError, ValueError) as e:
+            why = f"state file {self.state_file}: {type(e).__name__}: {_short.repr(str(e))}"
+            if why != self.file_error:
+                _report(why)
+            self.file_error = why
 
     def _files(self) -> None:
         while not self._stop.wait(0.02):
+            # Re-read every tick (mtime is too coarse for quick successive writes).
             if self.control_file:
-                # Re-read every tick (mtime is too coarse for quick successive writes) and
-                # apply when its seq changes.
-                try:
-                    control = json.loads(Path(self.control_file).read_text())
-                    if int(control.get("seq", -1)) != self.control_seq:
-                        self.apply_control(control)
-                except (OSError, ValueError, TypeError, AttributeError):
-                    pass  # absent or half-written: try again next tick
+                self.read_control()
             if self.state_file:
-                tmp = f"{self.state_file}.tmp"
-                Path(tmp).write_text(json.dumps(self.state()))
-                os.replace(tmp, self.state_file)
+                self.write_state()
 
     def stop(self) -> None:
         self._stop.set()
         for b in self.buses:
             b.stop()
         for b in self.buses:
-            b.thread.join(timeout=1.0)
+            if b.thread.is_alive():
+                b.thread.join(timeout=1.0)
+        if self._io.is_alive():
+            self._io.join(timeout=1.0)
+        if self.state_file:
+            self.write_state()  # the last packets, for whoever reads the state after the host
             if isinstance(b.transport, CanTransport):
                 b.transport.close()
         for fd in self._fds:
@@ -299,6 +440,9 @@ class Emulator:
 
 def main(argv: list[str] | None = None) -> int:
     """`ros2 run wow_orin_hw a1_emulator`: emulate every motor of a bus map."""
+    done = threading.Event()  # a signal from here on ends the emulator cleanly
+    signal.signal(signal.SIGTERM, lambda *_: done.set())
+    signal.signal(signal.SIGINT, lambda *_: done.set())
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--bus-config", default=None, help="bus map YAML (default: the shipped one)")
     ap.add_argument("--write-bus-config", default=None,
@@ -311,17 +455,19 @@ def main(argv: list[str] | None = None) -> int:
         busmap = load_bus_map(args.bus_config)
         emu = Emulator(busmap, args.state_file, args.control_file, args.frozen)
     except (ValueError, OSError) as e:
-        print(f"a1_emulator: {e}", flush=True)
+        _report(f"error: {e}")
         return 2
     if args.write_bus_config:
         tmp = f"{args.write_bus_config}.tmp"
-        emu.host_bus_map().dump(tmp)
-        os.replace(tmp, args.write_bus_config)
+        try:
+            emu.host_bus_map().dump(tmp)
+            os.replace(tmp, args.write_bus_config)
+        except OSError as e:
+            _report(f"error: --write-bus-config {args.write_bus_config}: {e.strerror or e}")
+            emu.stop()
+            return 2
     emu.start()
     print(json.dumps({"a1_emulator": "ready", "ports": emu.ports}), flush=True)
-    done = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: done.set())
-    signal.signal(signal.SIGINT, lambda *_: done.set())
     while not done.wait(0.5):
         pass
     emu.stop()

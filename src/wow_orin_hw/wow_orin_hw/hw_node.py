@@ -1,4 +1,4 @@
-"""`ros2 run wow_orin_hw hw_node`: the Wow Orin hardware node (SPEC §4 topics).
+"""`ros2 run wow_orin_hw hw_node`: the Wow Orin hardware node.
 
 Publishes /joint_states (9 actuated joints, joint side, sensor-data QoS) and /diagnostics;
 subscribes /joint_commands (position / velocity targets, effort feed-forward; reliable).
@@ -6,26 +6,28 @@ Services (std_srvs/Trigger): ~/idle, ~/damping, ~/activate, ~/emergency_stop, ~/
 ~/calibrate. A damping request on /joint_commands (the policy and sim convention: names,
 EMPTY position, all-zero velocity, effort empty or zero) drops active to damping; the robot
 stays there until ~/activate, which is refused while the last command was such a request.
-The control loop runs on a steady-clock timer (hardware time does not stop
-with /clock); message stamps use the node clock, so use_sim_time is honoured. The
-watchdog also uses the steady clock: a stalled /clock must not disable it.
+
+The process runs on `wow_orin_runtime.lifecycle.run_node`: the control loop is the main
+thread's work, paced on the steady clock (hardware time does not stop with /clock);
+subscriptions, services and diagnostics spin in the executor's thread. Message stamps use
+the node clock, so use_sim_time is honoured; the watchdog uses the steady clock, so a
+stalled /clock cannot disable it. Every exit (SIGINT, SIGTERM, repeated exceptions in the
+loop, a lost bus) goes: stop event -> control loop stopped -> executor shutdown -> every
+reachable motor damped, then idle -> node destroyed (buses closed) -> context shutdown.
 """
 
 from __future__ import annotations
 
 import math
-import signal
 import sys
 import threading
 import time
 import traceback
 from pathlib import Path
+from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
@@ -33,15 +35,28 @@ from std_srvs.srv import Trigger
 
 from wow_orin_description import load_robot
 from wow_orin_hw.a1_protocol import MODE_FOC, MODE_IDLE
+from wow_orin_hw.bus import IO_ERROR
 from wow_orin_hw.calibration import compute_offsets, write_offsets
 from wow_orin_hw.config import ConfigError, load_bus_map, load_offsets
 from wow_orin_hw.driver import A1Driver
+from wow_orin_hw.entry import USAGE
+from wow_orin_hw.params import HwParams, clip
 from wow_orin_hw.realtime import CpuLatencyHold
 from wow_orin_hw.safety import Mode, MotorHealth, Safety, SafetyConfig
 from wow_orin_hw.transport import FAST_PATH, TransportError
+from wow_orin_runtime.lifecycle import ParameterError, run_node
+from wow_orin_runtime.parameters import declare
 
 NAN = float("nan")
 _DAMPING = "\0damping request"  # _parse_command's marker (never a rejection reason)
+MAX_LAG_S = 0.1  # the loop this far behind its schedule re-anchors instead of catching up
+START_MEASURE_S = 1.0  # start_mode active: how long to wait for every motor's position
+IDLE_PACKETS = 2  # idle cycles at exit (one may be lost on a noisy line)
+
+
+class HwFault(RuntimeError):
+    """The node cannot go on (a lost bus, a control loop that keeps failing): the motors
+    are damped, then idle, and the process exits with code 1 after one line."""
 
 
 def _default_bus_config() -> str:
@@ -61,55 +76,49 @@ class HwNode(Node):
         super().__init__("hw_node")
         self.spec = load_robot()
         n = self.spec.num_joints
-        p = self.declare_parameter
-        p("bus_config", _default_bus_config())
-        p("rate_hz", 200.0)
-        p("diagnostics_rate_hz", 5.0)
-        p("watchdog_timeout_s", 0.1)
-        p("max_consecutive_failures", 3)
-        p("temperature_derate_c", 70.0)
-        p("temperature_limit_c", 85.0)
-        p("derate_factor", 0.5)
-        p("joint_limit_margin_rad", 0.1)
-        p("kp", [j.kp for j in self.spec.joints])
-        p("kd", [j.kd for j in self.spec.joints])
-        p("damping_kd", [j.kd for j in self.spec.joints])
-        p("calibration_file", "")
-        p("calibration_pose", self.spec.default_pose())
-        p("start_mode", "idle")
-        p("emulate", False)  # run an in-process A1 emulator (python-can virtual, demos)
-        p("emulator_state_file", "")
-        p("emulator_control_file", "")
-        # PM QoS wake-up latency bound while the node runs (wow_orin_hw.realtime); -1: leave as is.
-        p("cpu_dma_latency_us", 0)
-        g = self.get_parameter
-        self.kp = self._joint_vector("kp")
-        self.kd = self._joint_vector("kd")
-        self.damping_kd = self._joint_vector("damping_kd")
-        self.calibration_pose = self._joint_vector("calibration_pose")
+        self.p = self._read_parameters()  # checked before any port opens
+        self.kp, self.kd = list(self.p.kp), list(self.p.kd)
+        self.damping_kd = list(self.p.damping_kd)
+        self.calibration_pose = list(self.p.calibration_pose)
+        start = Mode(self.p.start_mode)
         self.safety = Safety(SafetyConfig(
-            watchdog_timeout_s=g("watchdog_timeout_s").value,
-            max_consecutive_failures=g("max_consecutive_failures").value,
-            temperature_derate_c=g("temperature_derate_c").value,
-            temperature_limit_c=g("temperature_limit_c").value,
-            derate_factor=g("derate_factor").value,
-            joint_limit_margin_rad=g("joint_limit_margin_rad").value,
-        ), Mode(g("start_mode").value))
-        busmap = load_bus_map(g("bus_config").value or None, self.spec)
-        self.calibration_file = g("calibration_file").value
+            watchdog_timeout_s=self.p.watchdog_timeout_s,
+            max_consecutive_failures=self.p.max_consecutive_failures,
+            temperature_derate_c=self.p.temperature_derate_c,
+            temperature_limit_c=self.p.temperature_limit_c,
+            derate_factor=self.p.derate_factor,
+            joint_limit_margin_rad=self.p.joint_limit_margin_rad,
+        ), Mode.DAMPING if start == Mode.ACTIVE else start)
+        # start_mode active: measure first (damping), then ramp the gains from the measured
+        # pose (`_soft_start`), never a full-stiffness jump before any /joint_commands.
+        self._measure_until = math.inf if start != Mode.ACTIVE else -1.0
+        self._ramp_t0 = -math.inf
+        self._ramp = 1.0
+        self._commanded = False  # a valid /joint_commands since the soft start began
+        self.start_status = "measuring the pose" if start == Mode.ACTIVE else "none"
+        busmap = load_bus_map(self.p.bus_config or None, self.spec)
+        self.calibration_file = self.p.calibration_file
         if self.calibration_file and Path(self.calibration_file).expanduser().exists():
             busmap = busmap.with_offsets(load_offsets(Path(self.calibration_file).expanduser(),
                                                       self.spec))
             self.get_logger().info(f"zero offsets from {self.calibration_file}")
         self.emulator = None
-        if g("emulate").value:
-            from wow_orin_hw.emulator import Emulator
+        self.driver: A1Driver | None = None
+        self.cpu_latency: CpuLatencyHold | None = None
+        try:
+            if self.p.emulate:
+                from wow_orin_hw.emulator import Emulator
 
-            self.emulator = Emulator(busmap, g("emulator_state_file").value or None,
-                                     g("emulator_control_file").value or None).start()
-            busmap = self.emulator.host_bus_map()
-        self.driver = A1Driver(busmap, self.spec)
-        self.cpu_latency = CpuLatencyHold(g("cpu_dma_latency_us").value)
+                self.emulator = Emulator(busmap, self.p.emulator_state_file or None,
+                                         self.p.emulator_control_file or None).start()
+                busmap = self.emulator.host_bus_map()
+            self.driver = A1Driver(busmap, self.spec)
+            self.cpu_latency = CpuLatencyHold(self.p.cpu_dma_latency_us)
+        except BaseException:
+            self._close_hardware()
+            raise
+        self.fatal = ""  # set by the loop: the node cannot go on (HwFault)
+        self._cycle_errors = 0  # control cycles in a row that raised
 
         self.names = self.spec.joint_names
         self.index = {name: i for i, name in enumerate(self.names)}
@@ -130,38 +139,64 @@ class HwNode(Node):
         self.temperature = [NAN] * n
         self.merror = [0] * n
 
-        # The control loop has its own callback group: a slow bus (timeouts) must not keep
-        # /joint_commands, services or diagnostics waiting (they run on other threads).
+        # The control loop is the main thread's (`run`): /joint_commands, services and
+        # diagnostics spin in the executor's thread, so a slow bus (timeouts) never keeps
+        # them waiting.
         self._lock = threading.Lock()  # guards self.safety across those threads
-        control = MutuallyExclusiveCallbackGroup()
-        io = MutuallyExclusiveCallbackGroup()
         self.pub_js = self.create_publisher(JointState, "/joint_states", qos_profile_sensor_data)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(JointState, "/joint_commands", self.on_command,
-                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE),
-                                 callback_group=io)
+                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
         for name, fn in (("~/idle", lambda: self._request(Mode.IDLE)),
                          ("~/damping", lambda: self._request(Mode.DAMPING)),
                          ("~/activate", lambda: self._request(Mode.ACTIVE)),
                          ("~/emergency_stop", self._estop),
                          ("~/reset", self.safety.reset),
                          ("~/calibrate", self._calibrate)):
-            self.create_service(Trigger, name, self._trigger(fn), callback_group=io)
-        self.create_timer(1.0 / g("rate_hz").value, self.tick, clock=self.steady,
-                          callback_group=control)
-        self.create_timer(1.0 / g("diagnostics_rate_hz").value, self.publish_diagnostics,
-                          clock=self.steady, callback_group=io)
+            self.create_service(Trigger, name, self._trigger(fn))
+        if self.p.diagnostics_rate_hz > 0:
+            self.create_timer(1.0 / self.p.diagnostics_rate_hz, self.publish_diagnostics,
+                              clock=self.steady)
         self.get_logger().info(
             f"hw_node: {len(busmap.buses)} buses from {busmap.source}, "
-            f"{g('rate_hz').value:.0f} Hz, mode {self.safety.mode.value}, "
+            f"{self.p.rate_hz:g} Hz, start mode {self.p.start_mode}, "
             f"cpu_dma_latency {self.cpu_latency.status}")
 
-    def _joint_vector(self, name: str) -> list[float]:
-        v = [float(x) for x in self.get_parameter(name).value]
-        if len(v) != self.spec.num_joints or not all(math.isfinite(x) for x in v):
-            raise ConfigError(f"parameter {name}: expected {self.spec.num_joints} finite "
-                              f"values in joint-table order {self.spec.joint_names}, got {v}")
-        return v
+    # --- parameters --------------------------------------------------------------------
+    def _read_parameters(self) -> HwParams:
+        """Typed by `declare` (a wrong type is one line naming the parameter), then bounded
+        as a whole by HwParams.check."""
+        joints = self.spec.joints
+
+        def p(name: str, default: Any) -> Any:
+            kind = list if isinstance(default, list) else type(default)
+            v = declare(self, name, default, kind, "see the wow_orin_hw README")
+            return tuple(v) if kind is list else v
+
+        return HwParams(
+            bus_config=p("bus_config", _default_bus_config()),
+            rate_hz=p("rate_hz", 200.0),
+            diagnostics_rate_hz=p("diagnostics_rate_hz", 5.0),
+            watchdog_timeout_s=p("watchdog_timeout_s", 0.1),
+            max_consecutive_failures=p("max_consecutive_failures", 3),
+            temperature_derate_c=p("temperature_derate_c", 70.0),
+            temperature_limit_c=p("temperature_limit_c", 85.0),
+            derate_factor=p("derate_factor", 0.5),
+            joint_limit_margin_rad=p("joint_limit_margin_rad", 0.1),
+            kp=p("kp", [j.kp for j in joints]),
+            kd=p("kd", [j.kd for j in joints]),
+            damping_kd=p("damping_kd", [j.kd for j in joints]),
+            calibration_file=p("calibration_file", ""),
+            calibration_pose=p("calibration_pose", self.spec.default_pose()),
+            start_mode=p("start_mode", "idle"),
+            soft_start_s=p("soft_start_s", 1.0),  # start_mode active: gain ramp time
+            shutdown_damping_s=p("shutdown_damping_s", 0.2),  # damping before idle at exit
+            emulate=p("emulate", False),  # an in-process A1 emulator (python-can virtual, demos)
+            emulator_state_file=p("emulator_state_file", ""),
+            emulator_control_file=p("emulator_control_file", ""),
+            # PM QoS wake-up latency bound while the node runs (wow_orin_hw.realtime); -1: leave.
+            cpu_dma_latency_us=p("cpu_dma_latency_us", 0),
+        ).check(self.spec)
 
     # --- services ----------------------------------------------------------------------
     def _trigger(self, fn):
@@ -258,9 +293,26 @@ class HwNode(Node):
         self.cmd_q, self.cmd_dq, self.cmd_tau = q, dq, tau
         self.cmd_time = self._now()
         self.last_was_damping_request = False
+        self._commanded = True
         return ""
 
     # --- control loop ------------------------------------------------------------------
+    def run(self, stop: threading.Event) -> None:
+        """The control loop (run_node's work): one cycle per period on the steady clock
+        until `stop`; raises HwFault when the node cannot go on."""
+        period = 1.0 / self.p.rate_hz
+        deadline = time.monotonic()
+        while not stop.is_set():
+            self.tick()
+            if self.fatal:
+                raise HwFault(self.fatal)
+            deadline += period
+            delay = deadline - time.monotonic()
+            if delay > 0.0:
+                stop.wait(delay)
+            elif delay < -MAX_LAG_S:
+                deadline = time.monotonic()
+
     def tick(self) -> None:
         now = time.perf_counter()
         if self._last_tick:
@@ -268,10 +320,16 @@ class HwNode(Node):
         self._last_tick = now
         try:
             self._cycle()
-        except Exception as e:  # noqa: BLE001 - log, go safe, keep running
-            self.get_logger().error(f"control cycle failed: {e!r}\n{traceback.format_exc()}")
+            self._cycle_errors = 0
+        except Exception as e:  # noqa: BLE001 - log one line, go safe, keep running
+            self._cycle_errors += 1
+            why = f"{type(e).__name__}: {clip(str(e))}"
+            self.get_logger().error(f"control cycle failed: {why}")
+            self.get_logger().debug(traceback.format_exc())
             with self._lock:
-                self.safety._trip(f"internal error: {e!r}")
+                self.safety._trip(f"internal error: {why}")
+            if self._cycle_errors >= self.p.max_consecutive_failures:
+                self.fatal = f"the control cycle failed {self._cycle_errors} times in a row ({why})"
         self._flush_events()
 
     @staticmethod
@@ -286,6 +344,10 @@ class HwNode(Node):
         n = len(joints)
         with self._lock:
             mode = s.mode
+            if mode != Mode.ACTIVE:
+                self._ramp = 1.0  # a soft start ends with the active mode
+            elif self._ramp < 1.0:
+                self._soft_start()
         scale = getattr(self, "_scale", [1.0] * n)
         if mode == Mode.IDLE:
             r = self.driver.cycle(MODE_IDLE, [0.0] * n, [0.0] * n, [0.0] * n, [0.0] * n,
@@ -299,8 +361,11 @@ class HwNode(Node):
                   for x, j in zip(self.cmd_dq, joints, strict=True)]
             tau = [min(max(x * k, -j.torque_limit), j.torque_limit)
                    for x, j, k in zip(self.cmd_tau, joints, scale, strict=True)]
-            kp = [x * k for x, k in zip(self.kp, scale, strict=True)]
-            r = self.driver.cycle(MODE_FOC, q, dq, tau, kp, self.kd)
+            a = self._ramp
+            kp = [x * k * a for x, k in zip(self.kp, scale, strict=True)]
+            kd = self.kd if a >= 1.0 else [d + (x - d) * a for x, d in
+                                            zip(self.kd, self.damping_kd, strict=True)]
+            r = self.driver.cycle(MODE_FOC, q, dq, tau, kp, kd)
         self._window(self.cycle_cpu, r.cpu_s)
         self._window(self.cycle_wall, r.wall_s)
         health = []
@@ -315,11 +380,104 @@ class HwNode(Node):
                                       r.position[i], j.lower, j.upper))
         with self._lock:
             self._scale = s.update(self._now() - self.cmd_time, health)
+        if self._measure_until != math.inf:
+            self._start_active(r.position, [fb is not None for fb in r.feedback])
+        self._lost_bus()
         msg = JointState()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.name = list(self.names)
         msg.position, msg.velocity, msg.effort = r.position, r.velocity, r.effort
         self.pub_js.publish(msg)
+
+    def _start_active(self, position: list[float], replied: list[bool]) -> None:
+        """start_mode active, after a damping cycle: hold the measured pose and ramp the
+        gains from zero, or refuse (stay in damping) if the pose is not known in time."""
+        now = self._now()
+        if self._measure_until < 0.0:
+            self._measure_until = now + START_MEASURE_S
+        margin = self.p.joint_limit_margin_rad
+        bad = [j.name for j, q, ok in zip(self.spec.joints, position, replied, strict=True)
+               if not (ok and math.isfinite(q) and j.lower - margin <= q <= j.upper + margin)]
+        if bad and now < self._measure_until:
+            return
+        self._measure_until = math.inf
+        with self._lock:
+            if bad:
+                ok, why = False, f"no position within the limits from {bad}"
+            else:
+                self.cmd_q = [min(max(q, j.lower), j.upper)
+                              for q, j in zip(position, self.spec.joints, strict=True)]
+                self.cmd_dq = [0.0] * len(position)
+                self.cmd_tau = [0.0] * len(position)
+                self.cmd_time = now
+                self._commanded = False
+                ok, why = self.safety.request(Mode.ACTIVE, True)
+            if ok:
+                self._ramp_t0, self._ramp = now, 0.0
+                self.start_status = "soft start from the measured pose"
+            else:
+                self.start_status = f"refused: {why}"
+                self.safety.refuse(f"refused start_mode active: {why}")
+        if ok:
+            self.get_logger().info(f"start_mode active: holding the measured pose, gains "
+                                   f"ramped over {self.p.soft_start_s:g} s")
+        else:
+            self.get_logger().error(f"start_mode active refused: {why}; staying in damping")
+
+    def _soft_start(self) -> None:
+        """The gain ramp (under the lock): until the first /joint_commands the held pose
+        is the command, so the watchdog starts counting when the ramp ends."""
+        now = self._now()
+        self._ramp = min(1.0, (now - self._ramp_t0) / self.p.soft_start_s)
+        if not self._commanded:
+            self.cmd_time = now
+        if self._ramp >= 1.0:
+            self.start_status = "soft start done"
+
+    def _lost_bus(self) -> None:
+        """A bus whose every motor failed with I/O errors (the device went away, not a
+        silent motor) for max_consecutive_failures cycles: the node cannot go on."""
+        limit = self.p.max_consecutive_failures
+        for w in self.driver.buses.workers:
+            stats = list(w.stats.values())
+            if stats and all(st.last_outcome == IO_ERROR and st.consecutive_failures >= limit
+                             for st in stats):
+                self.fatal = f"bus {w.config.name} lost ({clip(stats[0].last_error)})"
+
+    # --- shutdown ------------------------------------------------------------------------
+    def stop_motors(self) -> None:
+        """Every reachable motor: damping for shutdown_damping_s, then idle (run_node's
+        before_destroy: the loop and the executor have stopped, the buses are still open).
+        Never raises: the buses must close after it whatever happens."""
+        if self.driver is None:
+            return
+        n = self.spec.num_joints
+        zero = [0.0] * n
+        period = 1.0 / self.p.rate_hz
+        steps = max(1, round(self.p.shutdown_damping_s * self.p.rate_hz))
+        for mode, gains, count in ((MODE_FOC, self.damping_kd, steps), (MODE_IDLE, zero, IDLE_PACKETS)):
+            for _ in range(count):
+                t0 = time.monotonic()
+                try:
+                    self.driver.cycle(mode, zero, zero, zero, zero, gains)
+                except Exception as e:  # noqa: BLE001
+                    print(f"hw_node: stopping the motors: {type(e).__name__}: {clip(str(e))}",
+                          file=sys.stderr, flush=True)
+                    break
+                left = period - (time.monotonic() - t0)
+                if left > 0.0:
+                    time.sleep(left)
+
+    def _close_hardware(self) -> None:
+        try:
+            if self.driver is not None:
+                self.driver.close()
+            if self.cpu_latency is not None:
+                self.cpu_latency.release()
+        finally:
+            if self.emulator is not None:
+                self.emulator.stop()
+            self.driver = self.cpu_latency = self.emulator = None
 
     def _flush_events(self) -> None:
         with self._lock:
@@ -371,7 +529,9 @@ class HwNode(Node):
                       kv("last_rejected", self.last_reject),
                       kv("polling", "single_thread" if self.driver.buses.single_thread else "threads"),
                       kv("exchange", FAST_PATH),
-                      kv("cpu_dma_latency", self.cpu_latency.status)]
+                      kv("cpu_dma_latency", self.cpu_latency.status),
+                      kv("start_mode", self.p.start_mode), kv("start", self.start_status),
+                      kv("gain_ramp", f"{self._ramp:.3f}")]
         arr.status.append(top)
         for i, name in enumerate(self.names):
             bi, mid = self.driver.slots[i]
@@ -398,36 +558,19 @@ class HwNode(Node):
 
     def destroy_node(self) -> None:
         try:
-            self.driver.close()
-            self.cpu_latency.release()
+            self._close_hardware()
         finally:
-            if self.emulator is not None:
-                self.emulator.stop()
             super().destroy_node()
 
 
 def main(argv: list[str] | None = None) -> int:
-    # SIGINT ends the node through rclpy's own handler (ExternalShutdownException below), which
-    # chains to this no-op: Python's default handler would raise KeyboardInterrupt wherever the
-    # main thread is, even half-way through building an rclpy Task (a traceback at exit).
-    signal.signal(signal.SIGINT, lambda *_: None)
-    rclpy.init(args=argv)
     try:
-        node = HwNode()
-    except (ConfigError, TransportError) as e:
-        print(f"hw_node: {e}", file=sys.stderr, flush=True)
-        rclpy.try_shutdown()
-        return 2
-    executor = MultiThreadedExecutor(num_threads=3)
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+        return run_node("hw_node", HwNode, argv, usage=USAGE, work=lambda node, stop: node.run(stop),
+                        errors=(ParameterError, ConfigError, TransportError),
+                        before_destroy=lambda node: node.stop_motors())
+    except HwFault as e:
+        print(f"hw_node: error: {e}; motors damped, then idle", file=sys.stderr, flush=True)
+        return 1
 
 
 if __name__ == "__main__":

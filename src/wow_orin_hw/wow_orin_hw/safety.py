@@ -93,6 +93,11 @@ class Safety:
         self._set(mode, f"requested {mode.value}")
         return True, f"mode {mode.value}"
 
+    def refuse(self, reason: str) -> None:
+        """A start that did not happen (start_mode active without a measured pose): damping."""
+        self.fault_cycle = self.cycle
+        self._set(Mode.DAMPING, reason)
+
     def emergency_stop(self) -> None:
         self.estop = True
         self.fault_cycle = self.cycle

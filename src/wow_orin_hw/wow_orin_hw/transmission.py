@@ -22,7 +22,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from wow_orin_description.robot import JointSpec
-
 from wow_orin_hw.units import OutputState, RotorCommand, output_to_rotor, rotor_to_output
 
 

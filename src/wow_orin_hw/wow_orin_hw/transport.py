@@ -96,9 +96,12 @@ class FdTransport(Transport):
 
     def send(self, packet: bytes) -> None:
         view = memoryview(packet)
-        while view:
-            n = os.write(self._fd, view)
-            view = view[n:]
+        try:
+            while view:
+                n = os.write(self._fd, view)
+                view = view[n:]
+        except OSError as e:  # EIO: the other side of a pty went away (an unplugged adapter)
+            raise TransportError(f"write failed: {e}") from e
 
     def exchange_into(self, packet: bytes | bytearray, reply: bytearray,
                       timeout: float) -> int:
@@ -108,7 +111,10 @@ class FdTransport(Transport):
         if self._buf:
             return -1  # pushed-back bytes pending: the general path handles them
         fd = self._fd
-        n = os.write(fd, packet)
+        try:
+            n = os.write(fd, packet)
+        except OSError as e:
+            raise TransportError(f"write failed: {e}") from e
         if n != len(packet):  # a full output buffer: finish it the general way
             self.send(packet[n:])
         try:
