@@ -1,9 +1,10 @@
-"""`serl`: the SERL co-design command line (evolve, sweep, evaluate, distill, bundle)."""
+"""`serl`: the SERL co-design command line (evolve, sweep, evaluate, distill, finetune, replicate, bundle)."""
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import os
 import sys
@@ -78,14 +79,20 @@ def _bundle(a: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """Every subcommand and option, each with help text and its default shown."""
+    from serl_codesign.presets import PRESETS
+    from serl_codesign.tasks import TASKS
+
+    tasks, presets = tuple(TASKS), tuple(PRESETS)
     p = argparse.ArgumentParser(prog="serl", description=__doc__)
-    sub = p.add_subparsers(dest="cmd", required=True)
+    sub = p.add_subparsers(dest="cmd", required=True, metavar="COMMAND")
+    sub.add_parser = functools.partial(sub.add_parser, formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     e = sub.add_parser("evolve", help="structure evolution with a morphology-conditioned teacher")
-    e.add_argument("--task", choices=("locomotion", "max_velocity"), default="locomotion")
-    e.add_argument("--preset", choices=("paper", "cpu", "smoke"), default="cpu")
-    e.add_argument("--seed", type=int, default=0)
-    e.add_argument("--out", required=True)
+    e.add_argument("--task", choices=tasks, default="locomotion", help="what the robots learn")
+    e.add_argument("--preset", choices=presets, default="cpu", help="population, robots and PPO budget")
+    e.add_argument("--seed", type=int, default=0, help="seed of the GA, PPO and every random stream")
+    e.add_argument("--out", required=True, help="run directory (history, teacher, best_design.json)")
     e.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.pt")
     e.add_argument("--pushes", choices=("shared", "per_replica"), default="shared",
                    help="shared: one push stream for every robot; per_replica: replica k of every "
@@ -93,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     e.add_argument("--evolutions", type=int, default=None, help="override the preset's number of evolution iterations")
     e.set_defaults(func=_evolve)
     s = sub.add_parser("sweep", help="teacher reward over the whole design grid")
-    s.add_argument("--run", required=True)
+    s.add_argument("--run", required=True, help="a finished `serl evolve` run directory")
     s.add_argument("--retrain", action="store_true", help="fresh policy per design, coarse grid")
     s.add_argument("--replicas", type=int, default=16,
                    help="robots (episodes) per design cell; more = less noise on a flat surface")
@@ -106,12 +113,12 @@ def main(argv: list[str] | None = None) -> int:
     s.add_argument("--name", default=None, help="output name in RUN (default sweep, or sweep_retrain)")
     s.set_defaults(func=_sweep)
     v = sub.add_parser("evaluate", help="tracking error, falls and COT of the teacher at the best design")
-    v.add_argument("--run", required=True)
+    v.add_argument("--run", required=True, help="a finished `serl evolve` run directory")
     v.add_argument("--num-envs", type=int, default=64, help="robots per command, each with its own pushes")
     v.add_argument("--episode-s", type=float, default=None, help="episode length (default: the task's, 20 s)")
     v.set_defaults(func=_evaluate)
     d = sub.add_parser("distill", help="phase 2: distil the teacher into the deployable GRU student")
-    d.add_argument("--run", required=True)
+    d.add_argument("--run", required=True, help="a finished `serl evolve` run directory")
     d.add_argument("--design", default="best", help="'best' or THIGH,SHIN")
     d.add_argument("--iterations", type=int, default=None, help="0 with --init-from: evaluate that student only")
     d.add_argument("--out", default=None, help="output folder (default RUN/distill)")
@@ -129,24 +136,27 @@ def main(argv: list[str] | None = None) -> int:
                    help="seconds between pushes while training (default: the task's); evaluation keeps the task's")
     d.set_defaults(func=_distill)
     f = sub.add_parser("finetune", help="PPO on a distilled student's action head (estimator and GRU frozen)")
-    f.add_argument("--run", required=True)
+    f.add_argument("--run", required=True, help="the run whose teacher gives the critic")
     f.add_argument("--init-from", required=True, help="the distilled student.pt to fine-tune")
-    f.add_argument("--iterations", type=int, default=150)
+    f.add_argument("--iterations", type=int, default=150, help="PPO iterations on the student's head")
     f.add_argument("--out", required=True, help="output folder (student.pt, distill_metrics.json)")
-    f.add_argument("--learning-rate", type=float, default=1e-4)
+    f.add_argument("--learning-rate", type=float, default=1e-4, help="Adam learning rate")
     f.set_defaults(func=_finetune)
     r = sub.add_parser("replicate", help="evolve + sweep + evaluate over several seeds; OUT/replication.json")
-    r.add_argument("--task", choices=("locomotion", "max_velocity"), default="locomotion",
-                   help="task (default %(default)s)")
-    r.add_argument("--preset", choices=("paper", "cpu", "smoke"), default="cpu", help="preset (default %(default)s)")
-    r.add_argument("--seeds", default="0,1,2", help="comma-separated seeds (default %(default)s)")
+    r.add_argument("--task", choices=tasks, default="locomotion", help="what the robots learn")
+    r.add_argument("--preset", choices=presets, default="cpu", help="population, robots and PPO budget")
+    r.add_argument("--seeds", default="0,1,2", help="comma-separated seeds")
     r.add_argument("--out", required=True, help="OUT/seed<k>/ per run; a rerun skips finished steps")
     r.set_defaults(func=_replicate)
     b = sub.add_parser("bundle", help="write the design bundle (docs/bundle.md) for the runtime nodes")
-    b.add_argument("--run", required=True)
-    b.add_argument("--out", required=True)
+    b.add_argument("--run", required=True, help="the run (its distilled/fine-tuned student and design)")
+    b.add_argument("--out", required=True, help="bundle directory to write")
     b.set_defaults(func=_bundle)
-    a = p.parse_args(argv)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    a = build_parser().parse_args(argv)
     try:
         return a.func(a)
     except (FileNotFoundError, ValueError) as err:
