@@ -125,3 +125,15 @@ def test_installed_urdf_is_the_generators_nominal_design() -> None:
     committed = Path(__file__).resolve().parents[1] / "urdf" / "wow_orin.urdf"
     assert committed.read_text() == build_urdf(*NOMINAL), (
         "urdf/wow_orin.urdf is stale: regenerate it (urdf/README.md)")
+
+
+def test_the_floor_sets_the_contact_friction() -> None:
+    """The floor has geom priority, so a randomised floor friction below the feet's 1.0 is the
+    friction of the contact (MuJoCo otherwise takes the larger of the two geoms')."""
+    m = _model(*NOMINAL, floor_friction=0.4)
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    for _ in range(50):
+        mujoco.mj_step(m, d)
+    assert d.ncon > 0
+    assert all(d.contact[i].friction[0] == pytest.approx(0.4) for i in range(d.ncon))

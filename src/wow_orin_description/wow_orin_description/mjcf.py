@@ -193,7 +193,7 @@ def build_mjcf(thigh: float, shin: float, options: ModelOptions | None = None,
     floor = ""
     if o.floor:
         floor = (f'<geom name="floor" type="plane" size="0 0 0.05" material="grid" '
-                 f'contype="0" conaffinity="1" friction="{o.floor_friction:.6g} 0.005 0.0001"/>')
+                 f'contype="0" conaffinity="1" priority="1" friction="{o.floor_friction:.6g} 0.005 0.0001"/>')
     pelvis = geometry.pelvis(spec)
     return f"""<mujoco model="wow_orin">
   <compiler angle="radian" autolimits="true"/>
