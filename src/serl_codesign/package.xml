@@ -9,6 +9,7 @@
   <exec_depend>wow_orin_description</exec_depend>
   <exec_depend>wow_orin_sim</exec_depend>
   <exec_depend>wow_orin_policy</exec_depend>
+  <exec_depend>wow_orin_runtime</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>

@@ -6,11 +6,43 @@ import argparse
 import dataclasses
 import functools
 import json
+import math
 import os
+import re
 import sys
 from pathlib import Path
 
+from wow_orin_runtime.argtypes import ArgumentParser, number, short
+
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch starts its threads
+
+# Every numeric option: finite and in range, else one line and exit 2 before any work (and
+# before anything in RUN is overwritten). NaN passes a plain `< 1` check; 0 replicas used to
+# fall back to the preset's full size.
+SEED = number(int, 0, 2**31 - 1)
+ITERATIONS = number(int, 0, 1_000_000)
+LEARNING_RATE = number(float, 0, 1, lo_open=True)
+HORIZON_S = number(float, 0.02, 3600)  # at least one control period
+
+
+def _name(text: str) -> str:
+    """An output file stem inside RUN: no path separators, no `..`."""
+    if not re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}", text) or ".." in text:
+        raise argparse.ArgumentTypeError(f"must be a file name stem (letters, digits, _ . -), "
+                                         f"got {short(text)}")
+    return text
+
+
+def _design(text: str) -> str:
+    """'best' or THIGH,SHIN with two finite numbers (the range is checked by distill)."""
+    parts = text.split(",")
+    try:
+        ok = text == "best" or (len(parts) == 2 and all(math.isfinite(float(x)) for x in parts))
+    except ValueError:
+        ok = False
+    if not ok:
+        raise argparse.ArgumentTypeError(f"must be 'best' or THIGH,SHIN in metres, got {short(text)}")
+    return text
 
 
 def _evolve(a: argparse.Namespace) -> int:
@@ -19,8 +51,6 @@ def _evolve(a: argparse.Namespace) -> int:
 
     preset = get_preset(a.preset)
     if a.evolutions is not None:
-        if a.evolutions < 1:
-            raise ValueError(f"--evolutions must be at least 1, got {a.evolutions}")
         preset = dataclasses.replace(preset, num_evolutions=a.evolutions)
     best = evolve(a.task, preset, a.seed, Path(a.out), resume=a.resume, pushes=a.pushes)
     print(json.dumps(best))
@@ -85,62 +115,65 @@ def build_parser() -> argparse.ArgumentParser:
     from serl_codesign.tasks import TASKS
 
     tasks, presets = tuple(TASKS), tuple(PRESETS)
-    p = argparse.ArgumentParser(prog="serl", description=__doc__)
+    p = ArgumentParser(prog="serl", description=__doc__)
     sub = p.add_subparsers(dest="cmd", required=True, metavar="COMMAND")
     sub.add_parser = functools.partial(sub.add_parser, formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     e = sub.add_parser("evolve", help="structure evolution with a morphology-conditioned teacher")
     e.add_argument("--task", choices=tasks, default="locomotion", help="what the robots learn")
     e.add_argument("--preset", choices=presets, default="cpu", help="population, robots and PPO budget")
-    e.add_argument("--seed", type=int, default=0, help="seed of the GA, PPO and every random stream")
+    e.add_argument("--seed", type=SEED, default=0, help="seed of the GA, PPO and every random stream")
     e.add_argument("--out", required=True, help="run directory (history, teacher, best_design.json)")
     e.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.pt")
     e.add_argument("--pushes", choices=("shared", "per_replica"), default="shared",
                    help="shared: one push stream for every robot; per_replica: replica k of every "
                         "individual gets push k (both fair between individuals)")
-    e.add_argument("--evolutions", type=int, default=None, help="override the preset's number of evolution iterations")
+    e.add_argument("--evolutions", type=number(int, 1, 10_000), default=None,
+                   help="override the preset's number of evolution iterations")
     e.set_defaults(func=_evolve)
     s = sub.add_parser("sweep", help="teacher reward over the whole design grid")
     s.add_argument("--run", required=True, help="a finished `serl evolve` run directory")
     s.add_argument("--retrain", action="store_true", help="fresh policy per design, coarse grid")
-    s.add_argument("--replicas", type=int, default=16,
+    s.add_argument("--replicas", type=number(int, 1, 4096), default=16,
                    help="robots (episodes) per design cell; more = less noise on a flat surface")
     s.add_argument("--pushes", choices=("per_replica", "shared"), default="per_replica",
                    help="per_replica: replica k of every design gets push k; shared: one push for the grid")
     s.add_argument("--accounting", choices=("fitness", "episode"), default="fitness",
                    help="headline reward: fitness = summed over the horizon through falls and resets, as "
                         "the GA's fitness; episode = the return until the first fall (both are written)")
-    s.add_argument("--episode-s", type=float, default=10.0, help="horizon of the rollout, seconds")
-    s.add_argument("--name", default=None, help="output name in RUN (default sweep, or sweep_retrain)")
+    s.add_argument("--episode-s", type=HORIZON_S, default=10.0, help="horizon of the rollout, seconds")
+    s.add_argument("--name", type=_name, default=None, help="output name in RUN (default sweep, or sweep_retrain)")
     s.set_defaults(func=_sweep)
     v = sub.add_parser("evaluate", help="tracking error, falls and COT of the teacher at the best design")
     v.add_argument("--run", required=True, help="a finished `serl evolve` run directory")
-    v.add_argument("--num-envs", type=int, default=64, help="robots per command, each with its own pushes")
-    v.add_argument("--episode-s", type=float, default=None, help="episode length (default: the task's, 20 s)")
+    v.add_argument("--num-envs", type=number(int, 1, 65536), default=64,
+                   help="robots per command, each with its own pushes")
+    v.add_argument("--episode-s", type=HORIZON_S, default=None, help="episode length (default: the task's, 20 s)")
     v.set_defaults(func=_evaluate)
     d = sub.add_parser("distill", help="phase 2: distil the teacher into the deployable GRU student")
     d.add_argument("--run", required=True, help="a finished `serl evolve` run directory")
-    d.add_argument("--design", default="best", help="'best' or THIGH,SHIN")
-    d.add_argument("--iterations", type=int, default=None, help="0 with --init-from: evaluate that student only")
+    d.add_argument("--design", type=_design, default="best", help="'best' or THIGH,SHIN")
+    d.add_argument("--iterations", type=ITERATIONS, default=None, help="0 with --init-from: evaluate that student only")
     d.add_argument("--out", default=None, help="output folder (default RUN/distill)")
     d.add_argument("--init-from", help="continue training this student.pt (from an earlier distill)")
-    d.add_argument("--learning-rate", type=float, default=None, help="override the distillation learning rate")
+    d.add_argument("--learning-rate", type=LEARNING_RATE, default=None, help="override the distillation learning rate")
     d.add_argument("--estimator-memory", action="store_true",
                    help="the velocity estimator also sees the GRU's previous state (implied by an "
                         "--init-from student that has it)")
-    d.add_argument("--estimator-history", type=int, default=1,
+    d.add_argument("--estimator-history", type=number(int, 1, 64), default=1,
                    help="frames the velocity estimator sees: o_t and the K-1 before it (default 1; "
                         "with --init-from, at least the given student's)")
-    d.add_argument("--eval-seed", type=int, default=4242,
+    d.add_argument("--eval-seed", type=SEED, default=4242,
                    help="seed of the final evaluation's random streams (another seed: another 256 robots)")
-    d.add_argument("--push-interval", type=float, default=None,
+    d.add_argument("--push-interval", type=number(float, 0, 3600), default=None,
                    help="seconds between pushes while training (default: the task's); evaluation keeps the task's")
     d.set_defaults(func=_distill)
     f = sub.add_parser("finetune", help="PPO on a distilled student's action head (estimator and GRU frozen)")
     f.add_argument("--run", required=True, help="the run whose teacher gives the critic")
     f.add_argument("--init-from", required=True, help="the distilled student.pt to fine-tune")
-    f.add_argument("--iterations", type=int, default=150, help="PPO iterations on the student's head")
+    f.add_argument("--iterations", type=number(int, 1, 1_000_000), default=150,
+                   help="PPO iterations on the student's head")
     f.add_argument("--out", required=True, help="output folder (student.pt, distill_metrics.json)")
-    f.add_argument("--learning-rate", type=float, default=1e-4, help="Adam learning rate")
+    f.add_argument("--learning-rate", type=LEARNING_RATE, default=1e-4, help="Adam learning rate")
     f.set_defaults(func=_finetune)
     r = sub.add_parser("replicate", help="evolve + sweep + evaluate over several seeds; OUT/replication.json")
     r.add_argument("--task", choices=tasks, default="locomotion", help="what the robots learn")

@@ -76,6 +76,10 @@ def sweep(run_dir: Path, retrain: bool = False, replicas: int = 16, episode_s: f
     design meets the same ones; `shared` gives the whole grid one push per interval."""
     if accounting not in ACCOUNTINGS:
         raise ValueError(f"accounting must be one of {ACCOUNTINGS}, got {accounting!r}")
+    if not (isinstance(replicas, int) and replicas >= 1):  # 0 would mean the preset's full size
+        raise ValueError(f"replicas must be an integer >= 1, got {replicas!r}")
+    if not (np.isfinite(episode_s) and episode_s >= 0.02):  # before anything is written
+        raise ValueError(f"episode_s must be a finite number of seconds >= 0.02, got {episode_s!r}")
     run_dir = Path(run_dir)
     preset, task, _ = preset_of(run_dir)
     step = 0.05 if retrain else 0.01
