@@ -4,11 +4,49 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
+import tempfile
+from pathlib import Path
 
 from wow_orin_description.mjcf import ModelOptions, build_mjcf
 from wow_orin_description.robot import DesignError, check_design, load_robot
 from wow_orin_description.urdf import build_urdf
+
+
+def _fail(message: str) -> int:
+    print(f"wow-orin-model: error: {message}", file=sys.stderr)
+    return 2
+
+
+def _output_error(path: str) -> str | None:
+    """Why `-o path` cannot be written, checked before the model is built; None if it can."""
+    out = Path(path)
+    if out.is_dir():
+        return f"-o {path[:200]!r} is a directory: give a file name"
+    if not out.parent.is_dir():
+        return f"-o {path[:200]!r}: the directory {str(out.parent)[:200]!r} does not exist"
+    return None
+
+
+def _write(path: str, text: str) -> None:
+    """Write a regular file atomically: a temporary file beside `path`, renamed over it, so
+    a failed write (full disk, no permission) leaves neither a half model nor a stray
+    temporary file."""
+    out = Path(path)
+    if out.exists() and not out.is_file():  # /dev/stdout, a FIFO: written in place
+        with open(out, "w") as f:
+            f.write(text)
+        return
+    fd, tmp = tempfile.mkstemp(prefix=f".{out.name[:50]}.", suffix=".tmp", dir=out.parent)
+    try:
+        os.fchmod(fd, 0o644)
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, out)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -25,8 +63,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         thigh, shin = check_design(args.thigh, args.shin, spec.design_space)
     except DesignError as e:
-        print(f"wow-orin-model: error: {e}", file=sys.stderr)
-        return 2
+        return _fail(str(e))
+    problem = _output_error(args.output) if args.output else None
+    if problem:
+        return _fail(problem)
     if args.summary:
         from wow_orin_description.summary import design_summary
 
@@ -44,8 +84,10 @@ def main(argv: list[str] | None = None) -> int:
     else:
         text = build_urdf(thigh, shin, args.coupling)
     if args.output:
-        with open(args.output, "w") as f:
-            f.write(text)
+        try:
+            _write(args.output, text)
+        except OSError as e:
+            return _fail(f"cannot write -o {args.output[:200]!r}: {e.strerror or e}")
     else:
         sys.stdout.write(text)
     return 0
