@@ -152,3 +152,11 @@ def test_node_with_good_parameters_gets_as_far_as_the_port(ros_env, tmp_path):
     r = _hw_node(tmp_path, "rate_hz:=100", "kp:=[" + KP + "]")
     assert r.returncode == 2, r.stdout + r.stderr
     assert "no-port-bus0" in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
+@pytest.mark.parametrize("args", [["-p", "rate_hz"], ["-p", ":=5"], ["--bogus"]], ids=str)
+def test_malformed_ros_args_exit_2_without_a_traceback(ros_env, args):
+    r = subprocess.run([installed_exe("hw_node"), "--ros-args", *args], capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert r.stderr.strip().splitlines()[-1].startswith("hw_node: error: "), r.stderr

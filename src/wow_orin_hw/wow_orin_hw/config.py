@@ -33,6 +33,12 @@ _short.maxlist = _short.maxdict = 10
 _r = _short.repr  # error messages never format an untrusted value whole
 
 
+def _name(path: object) -> str:
+    """A file name for an error line (a parameter: untrusted, so cut short)."""
+    text = str(path)
+    return text if len(text) <= 160 else text[:80] + "..." + text[-77:]
+
+
 class ConfigError(ValueError):
     """A bus map that cannot be used; the message names the file and the field."""
 
@@ -108,7 +114,7 @@ class BusMap:
 
 
 def _err(source: str, where: str, msg: str) -> ConfigError:
-    return ConfigError(f"{source}: {where}: {msg}")
+    return ConfigError(f"{_name(source)}: {where}: {msg}")
 
 
 def _get(d: dict, key: str, kind: type, default: Any, source: str, where: str) -> Any:
@@ -241,14 +247,14 @@ def _read_yaml(p: Path, what: str) -> Any:
         with open(p, "rb") as f:
             text = f.read(MAX_FILE_BYTES + 1)
     except OSError as e:
-        raise ConfigError(f"{p}: cannot read {what}: {e.strerror or type(e).__name__}") from None
+        raise ConfigError(f"{_name(p)}: cannot read {what}: {e.strerror or type(e).__name__}") from None
     if len(text) > MAX_FILE_BYTES:
-        raise ConfigError(f"{p}: {what} larger than {MAX_FILE_BYTES} bytes")
+        raise ConfigError(f"{_name(p)}: {what} larger than {MAX_FILE_BYTES} bytes")
     try:
         return yaml.safe_load(text)
     except (yaml.YAMLError, ValueError, RecursionError) as e:
         first = str(e).splitlines()[0] if str(e) else type(e).__name__
-        raise ConfigError(f"{p}: {what} is not valid YAML ({_r(first)})") from None
+        raise ConfigError(f"{_name(p)}: {what} is not valid YAML ({_r(first)})") from None
 
 
 def load_offsets(path: str | Path, spec: RobotSpec | None = None) -> dict[str, float]:
@@ -258,12 +264,12 @@ def load_offsets(path: str | Path, spec: RobotSpec | None = None) -> dict[str, f
     raw = _read_yaml(p, "calibration")
     offsets = raw.get("offsets") if isinstance(raw, dict) else None
     if not isinstance(offsets, dict):
-        raise ConfigError(f"{p}: offsets: expected a mapping joint -> offset (rad)")
+        raise ConfigError(f"{_name(p)}: offsets: expected a mapping joint -> offset (rad)")
     out: dict[str, float] = {}
     for k, v in offsets.items():
         if k not in spec.joint_names:
-            raise ConfigError(f"{p}: offsets.{_r(k)}: not an actuated joint")
+            raise ConfigError(f"{_name(p)}: offsets.{_r(k)}: not an actuated joint")
         if not isinstance(v, int | float) or isinstance(v, bool) or not math.isfinite(v):
-            raise ConfigError(f"{p}: offsets.{_r(k)}: expected a finite number, got {_r(v)}")
+            raise ConfigError(f"{_name(p)}: offsets.{_r(k)}: expected a finite number, got {_r(v)}")
         out[k] = float(v)
     return out

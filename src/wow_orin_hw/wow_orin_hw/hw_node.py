@@ -19,6 +19,7 @@ reachable motor damped, then idle -> node destroyed (buses closed) -> context sh
 from __future__ import annotations
 
 import math
+import os
 import sys
 import threading
 import time
@@ -28,6 +29,7 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
@@ -98,9 +100,9 @@ class HwNode(Node):
         self.start_status = "measuring the pose" if start == Mode.ACTIVE else "none"
         busmap = load_bus_map(self.p.bus_config or None, self.spec)
         self.calibration_file = self.p.calibration_file
-        if self.calibration_file and Path(self.calibration_file).expanduser().exists():
-            busmap = busmap.with_offsets(load_offsets(Path(self.calibration_file).expanduser(),
-                                                      self.spec))
+        cal = os.path.expanduser(self.calibration_file)
+        if cal and os.path.isfile(cal):  # isfile: never raises on an odd path
+            busmap = busmap.with_offsets(load_offsets(cal, self.spec))
             self.get_logger().info(f"zero offsets from {self.calibration_file}")
         self.emulator = None
         self.driver: A1Driver | None = None
@@ -571,6 +573,9 @@ def main(argv: list[str] | None = None) -> int:
     except HwFault as e:
         print(f"hw_node: error: {e}; motors damped, then idle", file=sys.stderr, flush=True)
         return 1
+    except (_rclpy.RCLError, _rclpy.UnknownROSArgsError) as e:  # e.g. a malformed --ros-args
+        print(f"hw_node: error: {clip(str(e), 240)}", file=sys.stderr, flush=True)
+        return 2
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ being assembled (counted in `framing_errors`).
 from __future__ import annotations
 
 import os
+import reprlib
 import select
 import termios
 import time
@@ -230,7 +231,8 @@ class SerialTransport(FdTransport):
             self._serial = serial.Serial(port=port, baudrate=baudrate, timeout=0,
                                          write_timeout=0.1, exclusive=True)
         except (serial.SerialException, OSError, ValueError) as e:
-            raise TransportError(f"cannot open serial port {port!r}: {e}") from e
+            raise TransportError(f"cannot open serial port {reprlib.repr(port)}: "
+                                 f"{str(e)[:160]}") from e
         self.low_latency = False
         try:
             self._serial.set_low_latency_mode(True)
@@ -301,7 +303,8 @@ class CanTransport(Transport):
                                 can_filters=[{"can_id": rx_id, "can_mask": 0x7FF,
                                               "extended": False}], **bus_kwargs)
         except (can.CanError, OSError, ValueError, ImportError) as e:
-            raise TransportError(f"cannot open CAN {interface}:{channel}: {e}") from e
+            raise TransportError(f"cannot open CAN {reprlib.repr(interface)}:{reprlib.repr(channel)}: "
+                                 f"{str(e)[:160]}") from e
         self.fd = fd
         self.tx_id = tx_id
         self.rx_id = rx_id
