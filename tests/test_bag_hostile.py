@@ -82,6 +82,8 @@ def metadata_cases(tmp: Path) -> dict[str, tuple[Path, str]]:
                        "must be relative file names"),
         "unsupported_compression": (_meta(tmp, "m17", {**ok, "compression_mode": "FILE"}),
                                     "is not supported"),
+        "same_file_100k_times": (_meta(tmp, "m19", {"relative_file_paths": ["m19_0.mcap"] * 100_000}),
+                                 "at most 10000 distinct files"),
     }
     link = good_bag(tmp / "m18")
     (link / "m18_0.mcap").unlink()
@@ -218,7 +220,7 @@ def test_malformed_metadata_one_line_exit_2(tmp_path):
     for name, (bag, words) in cases.items():
         r = cli("info", str(bag), timeout=20)
         _one_line_error(r, "info", words, name)
-    assert len(cases) == 18
+    assert len(cases) == 19
 
 
 def test_broken_files_and_databases_one_line_exit_2(tmp_path):
@@ -297,6 +299,11 @@ def test_replay_skips_hostile_schema_and_topic_names(tmp_path):
         assert "warning: skipping" in r.stderr
     r = cli("replay", str(good_bag(tmp_path / "g")), "--remap", "/imu/data:=/bad name")
     _one_line_error(r, "replay", "not a valid ROS topic name")
+
+
+def test_loop_over_an_empty_window_is_refused_not_spun(tmp_path):
+    r = cli("replay", str(good_bag(tmp_path / "g")), "--loop", "--start", "1000", timeout=30)
+    _one_line_error(r, "replay", "nothing to loop")
 
 
 BAD_ARGS = {

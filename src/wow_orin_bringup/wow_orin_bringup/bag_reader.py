@@ -36,6 +36,7 @@ _REORDER_WINDOW_NS = 2_000_000_000
 INT64_MAX = 2**63 - 1
 MAX_METADATA_BYTES = 16 << 20   # rosbag2 writes a few kB per topic
 MAX_CHUNK_BYTES = 256 << 20     # uncompressed; writers use 1-8 MiB (a zstd bomb is refused)
+MAX_FILES = 10_000              # storage files of one bag (rosbag2 splits make hundreds)
 _LZ4_MAX_RATIO = 255            # lz4's worst-case expansion, for frames without a content size
 _YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml bounds nesting depth
 
@@ -480,6 +481,9 @@ class Bag:
             if any(not r or "\0" in r or Path(r).is_absolute() for r in rel):
                 raise BagError(f"{self.path}: metadata.yaml relative_file_paths must be "
                                f"relative file names, got {short(rel)}")
+            if len(set(rel)) != len(rel) or len(rel) > MAX_FILES:
+                raise BagError(f"{self.path}: metadata.yaml relative_file_paths must name at "
+                               f"most {MAX_FILES} distinct files, got {len(rel)} entries")
             if rel:
                 return self._inside([self.path / r for r in rel])
         files = [f for f in sorted(self.path.glob("*.mcap")) + sorted(self.path.glob("*.db3"))

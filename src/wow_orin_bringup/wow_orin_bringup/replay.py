@@ -225,9 +225,12 @@ def main(argv: list[str] | None = None) -> int:
         player = Player(node, bag, args)
         player.wait_ready()
         while not stop.is_set():
+            before = player.published
             player.play_once()
             if not args.loop:
                 break
+            if player.published == before and not stop.is_set():  # else: a busy empty loop
+                raise BagError(f"{bag.path}: no messages in the selected window: nothing to loop")
         print(f"Replayed {player.published} messages from {bag.path} "
               f"in {time.monotonic() - t_start:.2f} s")
         time.sleep(0.1)  # let reliable writers hand the last samples to the readers
