@@ -1,8 +1,11 @@
-"""Policy runtime cost on this CPU: student.pt latency at batch 1 and the node's memory.
+"""Policy runtime cost on this CPU: the student's latency at batch 1 and the node's memory.
 
-Latency: the TorchScript student of a bundle (`--bundle`, default: a freshly written bundle
-with a randomly initialised student of the default size), one thread, `--steps` calls under
-torch.no_grad() after a warm-up; median and p99 in ms (target < 1 ms median).
+Latency: the student of a bundle (`--bundle`, default: a freshly written bundle with a
+randomly initialised student of the default size) as the policy node runs it, the runtime's
+own DeployableStudent built from policy.yaml's layout with student.safetensors' weights; one
+thread, `--steps` calls under torch.no_grad() after a warm-up; median and p99 in ms (target
+< 1 ms median). Also the time load_bundle takes, and the time it takes to refuse hostile
+policy.yaml files (a YAML alias bomb, 100 000-deep nesting; target < 1000 ms each).
 Memory: the installed policy_node started as a subprocess with that bundle; its resident set
 size (psutil) once it runs (target < 500 MB, to fit beside everything else on an 8 GB Jetson).
 
@@ -37,7 +40,7 @@ def default_bundle(out: Path) -> Path:
     torch.manual_seed(0)
     student = DeployableStudent(OBS_DIM, [256, 128], 256, [256, 128])
     teacher = out.parent / "teacher.pt"
-    torch.save({}, teacher)
+    torch.save({"actor_state_dict": {}, "critic_state_dict": {}}, teacher)
     return write_bundle(out, 0.31, 0.36, "locomotion", 0, student, teacher, 0.25, 5.0, 0.02,
                         ObservationConfig(), {})
 
@@ -46,7 +49,9 @@ def latency(bundle: Path, steps: int) -> dict:
     from wow_orin_policy.bundle import load_bundle
 
     torch.set_num_threads(1)
+    t0 = time.perf_counter()
     student = load_bundle(bundle).student
+    load_ms = 1e3 * (time.perf_counter() - t0)
     rng = np.random.default_rng(0)
     xs = [torch.from_numpy(rng.normal(0, 1, (1, 38)).astype(np.float32)) for _ in range(steps)]
     times = []
@@ -58,7 +63,31 @@ def latency(bundle: Path, steps: int) -> dict:
             student(x)
             times.append(time.perf_counter() - t0)
     ms = np.array(times) * 1e3
-    return {"median_ms": float(np.median(ms)), "p99_ms": float(np.percentile(ms, 99)), "steps": steps}
+    return {"median_ms": float(np.median(ms)), "p99_ms": float(np.percentile(ms, 99)), "steps": steps,
+            "load_ms": load_ms}
+
+
+def hostile_ms(bundle: Path, tmp: Path) -> dict:
+    """Milliseconds until load_bundle refuses each hostile policy.yaml (a copy of `bundle`)."""
+    import shutil
+
+    from wow_orin_policy.bundle import BundleError, load_bundle
+
+    bomb = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
+        f"{chr(98 + i)}: &{chr(98 + i)} [" + ", ".join([f"*{chr(97 + i)}"] * 9) + "]\n" for i in range(8))
+    cases = {"alias_bomb": bomb + "joint_names: *i\n", "deep_nesting": "x: " + "[" * 100_000 + "]" * 100_000}
+    out = {}
+    for name, text in cases.items():
+        b = tmp / f"hostile_{name}"
+        shutil.copytree(bundle, b)
+        (b / "policy.yaml").write_text(text)
+        t0 = time.perf_counter()
+        try:
+            load_bundle(b)
+            out[name] = None  # loaded: a failure of the check
+        except BundleError:
+            out[name] = 1e3 * (time.perf_counter() - t0)
+    return out
 
 
 def node_rss(bundle: Path, settle_s: float = 8.0) -> dict:
@@ -96,8 +125,9 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         bundle = a.bundle or default_bundle(Path(tmp) / "bundle")
         out = {"bundle": str(a.bundle) if a.bundle else "random student 256/256/256-128",
-               **latency(bundle, a.steps), **node_rss(bundle)}
+               **latency(bundle, a.steps), "hostile_ms": hostile_ms(bundle, Path(tmp)), **node_rss(bundle)}
     out["latency_ok"] = out["median_ms"] < 1.0
+    out["hostile_ok"] = all(v is not None and v < 1000.0 for v in out["hostile_ms"].values())
     out["memory_ok"] = out["rss_mb"] < 500.0
     if a.json:
         print(json.dumps(out))

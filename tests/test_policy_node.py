@@ -1,10 +1,12 @@
-"""Issue 5 policy-node must-shows through ROS (separate processes): a bad bundle exits 2 with
-one line; a NaN sensor message gives damping and the node stays up (and re-enables); sensor
-silence gives damping within two control periods (sim time from this test's /clock);
-observation parity with the training env over 50 lockstep steps."""
+"""Policy-node must-shows through ROS (separate processes): a bad, hostile or absurd bundle
+exits 2 with one line and runs nothing; a NaN sensor message gives damping and the node
+stays up (and re-enables); sensors a few control periods late keep the policy running,
+silence beyond `sensor_timeout` damps within two control periods (sim time from this test's
+/clock); observation parity with the training env over 50 lockstep steps."""
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 from collections.abc import Callable
@@ -16,7 +18,7 @@ import torch
 from builtin_interfaces.msg import Time
 from conftest import installed_exe
 from diagnostic_msgs.msg import DiagnosticArray
-from policy_util import DESIGN, make_bundle, start, stop
+from policy_util import ALIAS_BOMB, DESIGN, WritesAFile, make_bundle, start, stop
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -24,13 +26,16 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float32MultiArray
 from std_srvs.srv import SetBool
+
+from wow_orin_description import load_robot
 from wow_orin_policy.bundle import load_bundle
 from wow_orin_policy.observation import TERMS
 
-from wow_orin_description import load_robot
-
 SPEC = load_robot()
 RELIABLE = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
+SENSOR_TIMEOUT = 0.1  # the node's documented default
+DT = 0.02  # the test bundle's control period
+SIM_DT = 0.005  # the sim's step: /clock and sensors
 
 
 @pytest.fixture(scope="module")
@@ -58,6 +63,7 @@ class Client:
         self.cmds: list[JointState] = []
         self.obs: list[np.ndarray] = []
         self.diag: list[dict[str, str]] = []
+        self.t = 0.0  # sim time played so far
         n.create_subscription(JointState, "/joint_commands", lambda m: self._add(self.cmds, m), RELIABLE)
         n.create_subscription(Float32MultiArray, "/policy_node/observation",
                               lambda m: self._add(self.obs, np.array(m.data, dtype=np.float32)), RELIABLE)
@@ -103,6 +109,18 @@ class Client:
         imu.linear_acceleration.z = float("nan") if nan else 9.81
         self.pub_imu.publish(imu)
 
+    def run(self, seconds: float, sensor_every: int | None = 1, pause: float = 0.002, nan: bool = False) -> None:
+        """Play `seconds` of 5 ms steps from `self.t` on: /clock every step, the sensors every
+        `sensor_every` steps (None: silence), `pause` s of wall time per step."""
+        for k in range(round(seconds / SIM_DT)):
+            self.t += SIM_DT
+            self.play(self.t, sensors=sensor_every is not None and k % sensor_every == 0, nan=nan)
+            time.sleep(pause)
+
+    def wait_for_node(self) -> None:
+        self.wait(lambda: self.pub_js.get_subscription_count() > 0 and self.enable.service_is_ready(), 60, "node")
+        time.sleep(0.3)
+
     def call_enable(self, on: bool) -> SetBool.Response:
         assert self.enable.wait_for_service(timeout_sec=10.0)
         fut = self.enable.call_async(SetBool.Request(data=on))
@@ -131,50 +149,111 @@ def test_bad_bundle_exits_2_with_one_line(ros_env, tmp_path) -> None:
     assert len(errors) == 1, out
 
 
-def test_nan_then_silence_gives_damping(ros_env, bundle) -> None:
+def _refused(ros_env, bundle, *params: str) -> str:
+    proc = start(installed_exe("wow_orin_policy", "policy_node"), ros_env, f"bundle:={bundle}", *params)
+    try:
+        proc.wait(timeout=60)
+    finally:
+        out = stop(proc)
+    assert proc.returncode == 2, out
+    assert "Traceback" not in out, out
+    lines = [ln for ln in out.splitlines() if ln.strip()]
+    assert len(lines) == 1 and len(lines[0]) < 800, out[:2000]
+    return lines[0]
+
+
+def test_hostile_bundles_exit_2_with_one_line_and_run_nothing(ros_env, tmp_path) -> None:
+    """A TorchScript student that writes a file, a YAML alias bomb, kp 1e12, and an unbounded
+    sensor_timeout: each one line, exit 2; the file never appears."""
+    marker = tmp_path / "written_by_torchscript"
+    ts = make_bundle(tmp_path / "ts")
+    torch.jit.script(WritesAFile(str(marker))).save(str(ts / "student.pt"))
+    (ts / "student.safetensors").unlink()
+    assert "student.safetensors" in _refused(ros_env, ts)
+    assert not marker.exists()
+    bomb = make_bundle(tmp_path / "bomb")
+    (bomb / "policy.yaml").write_text(ALIAS_BOMB)
+    assert "aliases" in _refused(ros_env, bomb)
+    kp = make_bundle(tmp_path / "kp")
+    text = (kp / "policy.yaml").read_text()
+    (kp / "policy.yaml").write_text(text.replace("- 150.0", "- 1.0e+12", 1))
+    assert "kp[3]" in _refused(ros_env, kp)
+    assert "sensor_timeout" in _refused(ros_env, make_bundle(tmp_path / "ok"), "sensor_timeout:=1e9")
+
+
+@contextlib.contextmanager
+def _in_policy_mode(ros_env, bundle, log: list[str]):
+    """policy_node on this test's /clock (sim time), ramped (0.1 s) into policy mode: yields
+    (process, Client); afterwards the node is stopped and its output appended to `log`."""
     proc = start(installed_exe("wow_orin_policy", "policy_node"), ros_env, f"bundle:={bundle}",
                  "use_sim_time:=true", "ramp_time:=0.1")
     c = Client()
-    t, dt = 0.0, 0.005
     try:
-        c.wait(lambda: c.pub_js.get_subscription_count() > 0 and c.enable.service_is_ready(), 60, "node")
-        time.sleep(0.3)
-
-        def run(seconds: float, **kw) -> None:
-            nonlocal t
-            for _ in range(round(seconds / dt)):
-                t += dt
-                c.play(t, **kw)
-                time.sleep(0.002)
-
-        run(0.5)  # ramp 0.1 s, then the policy
+        c.wait_for_node()
+        c.run(0.5)
         c.wait(lambda: any(d["mode"] == "policy" for d in c.diag), 10, "policy mode")
+        yield proc, c
+    finally:
+        c.close()
+        log.append(stop(proc))
+
+
+def test_late_sensors_keep_the_policy_silence_damps(ros_env, tmp_path) -> None:
+    """Sensors arriving 3 control periods apart (60 ms; a loaded machine delivered 26 ms late
+    and the old 20 ms timeout damped a walking robot) keep the policy running; silence longer
+    than sensor_timeout damps within two control periods of the timeout. The bundle also holds
+    a TorchScript student.pt that writes a file: ignored with one warning, never run."""
+    b = make_bundle(tmp_path / "b")
+    marker = tmp_path / "written_by_torchscript"
+    torch.jit.script(WritesAFile(str(marker))).save(str(b / "student.pt"))
+    log: list[str] = []
+    with _in_policy_mode(ros_env, b, log) as (proc, c):
+        n0 = len(c.cmds)
+        c.run(1.0, sensor_every=12)  # sensors every 60 ms
+        t_last = c.t - SIM_DT * ((round(1.0 / SIM_DT) - 1) % 12)  # stamp of the last sensor sample
+        time.sleep(0.3)
+        late = c.cmds[n0:]
+        assert len(late) >= 40 and not any(_is_damping(m) for m in late), len(late)
+        assert all(d["mode"] == "policy" for d in c.diag[-2:]), c.diag[-2:]
+        n1 = len(c.cmds)
+        c.run(0.4, None, pause=0.01)  # silence: the clock runs on (slowly: the node keeps up under load)
+        c.wait(lambda: any(_is_damping(m) for m in c.cmds[n1:]), 10, "damping on silence")
+        first = next(m for m in c.cmds[n1:] if _is_damping(m))
+        waited = _sec(first.header.stamp) - t_last
+        assert SENSOR_TIMEOUT < waited <= SENSOR_TIMEOUT + 2 * DT + 1e-6, waited
+        assert proc.poll() is None
+    out = log[0]
+    assert "Traceback" not in out, out
+    notes = [ln for ln in out.splitlines() if "ignored student.pt" in ln]
+    assert len(notes) == 1 and "never loaded" in notes[0], out
+    assert not marker.exists()
+
+
+def test_nan_then_silence_gives_damping(ros_env, bundle) -> None:
+    log: list[str] = []
+    with _in_policy_mode(ros_env, bundle, log) as (proc, c):
         assert c.cmds and len(c.cmds[-1].position) == 9
         # A NaN IMU sample -> damping, the node stays up.
-        c.play(t + dt, nan=True)
-        t += dt
-        run(0.1)
+        c.run(SIM_DT, nan=True)
+        c.run(0.1)
         c.wait(lambda: any(d["mode"] == "damping" for d in c.diag), 10, "damping")
         assert any("NaN/inf in /imu/data" in d["reason"] for d in c.diag)
         c.wait(lambda: _is_damping(c.cmds[-1]), 5, "damping request")
         assert proc.poll() is None
         # ~/enable brings it back (ramp, then policy).
         assert c.call_enable(True).success
-        run(0.4)
+        c.run(0.4)
         c.wait(lambda: c.diag[-1]["mode"] == "policy" and len(c.cmds[-1].position) == 9, 10, "re-enable")
         # Silence: the clock runs on, the sensors stop.
-        t_last = t
+        t_last = c.t
         n0 = len(c.cmds)
-        run(0.2, sensors=False)
+        c.run(0.4, None, pause=0.01)
         c.wait(lambda: any(_is_damping(m) for m in c.cmds[n0:]), 10, "damping on silence")
         first = next(m for m in c.cmds[n0:] if _is_damping(m))
-        assert _sec(first.header.stamp) - t_last <= 2 * 0.02 + 1e-6, _sec(first.header.stamp) - t_last
+        assert _sec(first.header.stamp) - t_last <= SENSOR_TIMEOUT + 2 * DT + 1e-6, _sec(first.header.stamp) - t_last
         assert any("stale" in d["reason"] for d in c.diag)
         assert proc.poll() is None
-    finally:
-        c.close()
-        out = stop(proc)
-    assert "Traceback" not in out, out
+    assert "Traceback" not in log[0], log[0]
 
 
 def test_observation_parity_with_training_env(ros_env, bundle) -> None:

@@ -1,4 +1,4 @@
-format_version: 1
+format_version: 2
 joint_names:
 - left_hip_roll
 - left_hip_yaw
@@ -72,11 +72,26 @@ observation:
     size: 2
   dim: 38
 student:
-  file: student.pt
+  file: student.safetensors
+  format: safetensors
   input_dim: 38
   outputs:
     action: 9
     velocity_estimate: 3
+  layout:
+    activation: elu
+    obs_dim: 38
+    estimator_dims:
+    - 64
+    - 32
+    rnn_type: gru
+    rnn_hidden_dim: 64
+    head_dims:
+    - 128
+    - 64
+    velocity_scale: 2.0
+    estimator_memory: true
+    estimator_history: 1
 estimator:
   type: kalman
   process_noise_acc: 2.0

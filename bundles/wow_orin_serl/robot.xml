@@ -24,26 +24,26 @@
       <site name="imu_link" pos="0 0 0.05" size="0.01"/>
       
     <body name="left_hip_roll_link" pos="0 0.09 0">
-      <joint name="left_hip_roll" type="hinge" axis="1 0 0" range="-0.2 0.2" armature="0.0024843" damping="0.3" frictionloss="0.05"/>
+      <joint name="left_hip_roll" type="hinge" axis="1 0 0" range="-0.2 0.2" armature="0.0024843" damping="1.89524" frictionloss="0.05"/>
       <inertial pos="0 0 0" mass="0.15" diaginertia="9e-05 9e-05 9e-05"/>
       <geom name="left_hip_roll_geom" class="visual" type="box" size="0.03 0.03 0.03"/>
       <body name="left_hip_yaw_link" pos="0 0 -0.03">
-        <joint name="left_hip_yaw" type="hinge" axis="0 0 1" range="-0.1 1" armature="0.0024843" damping="0.3" frictionloss="0.05"/>
+        <joint name="left_hip_yaw" type="hinge" axis="0 0 1" range="-0.1 1" armature="0.0024843" damping="1.89524" frictionloss="0.05"/>
         <inertial pos="0 0 0" mass="0.5" diaginertia="0.0003 0.0003 0.0003"/>
         <geom name="left_hip_yaw_geom" class="visual" type="cylinder" size="0.045 0.03"
               euler="1.5708 0 0"/>
         <body name="left_thigh_link" pos="0 0 -0.03">
-          <joint name="left_hip_pitch" type="hinge" axis="0 1 0" range="-1.5 1.5" armature="0.0024843" damping="0.3" frictionloss="0.05"/>
+          <joint name="left_hip_pitch" type="hinge" axis="0 1 0" range="-1.5 1.5" armature="0.0024843" damping="1.89524" frictionloss="0.05"/>
           <inertial pos="0 0 -0.18" mass="0.295522" diaginertia="0.00320826 0.00320826 3.32463e-05"/>
           <geom name="left_thigh_geom" class="visual" type="capsule"
                 fromto="0 0 0 0 0 -0.36" size="0.015"/>
           <body name="left_shin_link" pos="0 0 -0.36">
-            <joint name="left_knee" type="hinge" axis="0 1 0" range="-1.5 1.5" armature="0.00558967" damping="0.3" frictionloss="0.05"/>
+            <joint name="left_knee" type="hinge" axis="0 1 0" range="-1.5 1.5" armature="0.00558967" damping="3.88929" frictionloss="0.05"/>
             <inertial pos="0 0 -0.155" mass="0.254478" diaginertia="0.00205226 0.00205226 2.86287e-05"/>
             <geom name="left_shin_geom" class="visual" type="capsule"
                   fromto="0 0 0 0 0 -0.31" size="0.015"/>
             <body name="left_foot_link" pos="0 0 -0.31">
-              <joint name="left_ankle" type="hinge" axis="0 1 0" range="-0.75 0.75" armature="0.0099372" damping="0.3" frictionloss="0.05"/>
+              <joint name="left_ankle" type="hinge" axis="0 1 0" range="-0.75 0.75" armature="0.0099372" damping="6.68095" frictionloss="0.05"/>
               <inertial pos="0.025 0 -0.025" mass="0.1" diaginertia="3.33333e-05 0.000216667 0.000243333"/>
               <geom name="left_foot_geom" class="contact" type="box" pos="0.025 0 -0.025"
                     size="0.08 0.03 0.01"/>
@@ -62,22 +62,22 @@
       <inertial pos="0 0 0" mass="0.15" diaginertia="9e-05 9e-05 9e-05"/>
       <geom name="right_hip_roll_geom" class="visual" type="box" size="0.03 0.03 0.03"/>
       <body name="right_hip_yaw_link" pos="0 0 -0.03">
-        <joint name="right_hip_yaw" type="hinge" axis="0 0 -1" range="-0.1 1" armature="0.0024843" damping="0.3" frictionloss="0.05"/>
+        <joint name="right_hip_yaw" type="hinge" axis="0 0 -1" range="-0.1 1" armature="0.0024843" damping="1.89524" frictionloss="0.05"/>
         <inertial pos="0 0 0" mass="0.5" diaginertia="0.0003 0.0003 0.0003"/>
         <geom name="right_hip_yaw_geom" class="visual" type="cylinder" size="0.045 0.03"
               euler="1.5708 0 0"/>
         <body name="right_thigh_link" pos="0 0 -0.03">
-          <joint name="right_hip_pitch" type="hinge" axis="0 1 0" range="-1.5 1.5" armature="0.0024843" damping="0.3" frictionloss="0.05"/>
+          <joint name="right_hip_pitch" type="hinge" axis="0 1 0" range="-1.5 1.5" armature="0.0024843" damping="1.89524" frictionloss="0.05"/>
           <inertial pos="0 0 -0.18" mass="0.295522" diaginertia="0.00320826 0.00320826 3.32463e-05"/>
           <geom name="right_thigh_geom" class="visual" type="capsule"
                 fromto="0 0 0 0 0 -0.36" size="0.015"/>
           <body name="right_shin_link" pos="0 0 -0.36">
-            <joint name="right_knee" type="hinge" axis="0 1 0" range="-1.5 1.5" armature="0.00558967" damping="0.3" frictionloss="0.05"/>
+            <joint name="right_knee" type="hinge" axis="0 1 0" range="-1.5 1.5" armature="0.00558967" damping="3.88929" frictionloss="0.05"/>
             <inertial pos="0 0 -0.155" mass="0.254478" diaginertia="0.00205226 0.00205226 2.86287e-05"/>
             <geom name="right_shin_geom" class="visual" type="capsule"
                   fromto="0 0 0 0 0 -0.31" size="0.015"/>
             <body name="right_foot_link" pos="0 0 -0.31">
-              <joint name="right_ankle" type="hinge" axis="0 1 0" range="-0.75 0.75" armature="0.0099372" damping="0.3" frictionloss="0.05"/>
+              <joint name="right_ankle" type="hinge" axis="0 1 0" range="-0.75 0.75" armature="0.0099372" damping="6.68095" frictionloss="0.05"/>
               <inertial pos="0.025 0 -0.025" mass="0.1" diaginertia="3.33333e-05 0.000216667 0.000243333"/>
               <geom name="right_foot_geom" class="contact" type="box" pos="0.025 0 -0.025"
                     size="0.08 0.03 0.01"/>

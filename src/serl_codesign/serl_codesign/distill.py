@@ -19,6 +19,7 @@ from torch import nn
 from serl_codesign.env import PRIVILEGED_VEL_DIM, SerlEnv
 from serl_codesign.evaluate import rollout_at
 from serl_codesign.evolve import peak_rss_mb
+from serl_codesign.runfiles import read_best_design, student_checkpoint, teacher_checkpoint
 from serl_codesign.training import learn_with_progress, load_run_config, make_env, preset_of
 
 VELOCITY_SCALE = 2.0  # privileged obs hold v × 2 (env.get_observations)
@@ -95,12 +96,25 @@ def load_widened(model: nn.Module, state: dict[str, torch.Tensor]) -> None:
         t = own.get(k)
         if t is not None and w.dim() == 2 and t.shape[0] == w.shape[0] and t.shape[1] > w.shape[1]:
             state[k] = torch.cat([w, w.new_zeros(w.shape[0], t.shape[1] - w.shape[1])], dim=1)
-    model.load_state_dict(state)
+    try:
+        model.load_state_dict(state)
+    except RuntimeError as e:  # a student of another layout: one line, not torch's listing
+        raise ValueError(f"the student's weights do not fit this layout ({str(e).splitlines()[0][:200]})") from None
+
+
+def load_teacher_weights(runner, teacher_ck: dict, run_dir: Path) -> None:
+    """What `runner.load(teacher.pt)` does, from a checkpoint read with weights_only=True
+    (rsl_rl's own load unpickles with weights_only=False)."""
+    try:
+        runner.alg.load(teacher_ck, None, True)
+    except RuntimeError as e:
+        raise ValueError(f"{run_dir / 'teacher.pt'}: the teacher does not fit the run's config "
+                         f"({str(e).splitlines()[0][:200]})") from None
 
 
 def parse_design(run_dir: Path, design: str) -> tuple[float, float]:
     if design == "best":
-        b = json.loads((run_dir / "best_design.json").read_text())
+        b = read_best_design(run_dir)
         return float(b["thigh_m"]), float(b["shin_m"])
     try:
         t, s = (float(x) for x in design.split(","))
@@ -167,16 +181,20 @@ def distill(run_dir: Path, design: str = "best", iterations: int | None = None, 
         raise ValueError(f"--iterations must be > 0, or 0 with --init-from (evaluate only); got {n_it}")
     if estimator_history < 1:
         raise ValueError(f"--estimator-history must be >= 1 frame, got {estimator_history}")
-    out_dir = Path(out_dir or run_dir / "distill")
-    out_dir.mkdir(parents=True, exist_ok=True)
+    # Every input is read and checked before anything is created or written.
     rc = load_run_config(run_dir)
     t, s = parse_design(run_dir, design)
+    teacher_ck = teacher_checkpoint(run_dir)
+    prev = student_checkpoint(init_from) if init_from is not None else None
+    if prev is not None and prev["design"] != [t, s]:
+        raise ValueError(f"{init_from}: student was distilled for design {prev['design']}, not {[t, s]}")
+    out_dir = Path(out_dir or run_dir / "distill")
+    out_dir.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(seed)
     torch.set_num_threads(preset.torch_threads)
     # The design is fixed: each robot draws its own pushes (EnvConfig.pushes).
     env = make_env(preset, task, np.array([[t, s]]), seed=seed, envs_per_individual=num_envs, pushes="per_robot",
                    push_interval_s=push_interval_s)
-    prev = torch.load(init_from, weights_only=False) if init_from is not None else None
     if prev is not None:  # a warm start may widen the student's layout, never narrow it
         was = prev["cfg"]["student"]
         estimator_memory = estimator_memory or bool(was.get("estimator_memory", False))
@@ -186,11 +204,9 @@ def distill(run_dir: Path, design: str = "best", iterations: int | None = None, 
         cfg["algorithm"]["learning_rate"] = learning_rate
     with open(os.devnull, "w") as devnull, contextlib.redirect_stdout(devnull):
         runner = DistillationRunner(env, copy.deepcopy(cfg), log_dir=str(out_dir / "tensorboard"), device="cpu")
-        runner.load(str(run_dir / "teacher.pt"))
+        load_teacher_weights(runner, teacher_ck, run_dir)
     previous_iterations = 0
     if prev is not None:
-        if prev["design"] != [t, s]:
-            raise ValueError(f"{init_from}: student was distilled for design {prev['design']}, not {[t, s]}")
         load_widened(runner.alg.get_policy(), dict(prev["student_state_dict"]))
         previous_iterations = int(prev.get("iterations", 0))
     wall = learn_with_progress(runner, n_it, out_dir / "rsl_rl.log", "distill")

@@ -12,6 +12,7 @@ import numpy as np
 import torch
 
 from serl_codesign.env import SerlEnv
+from serl_codesign.runfiles import read_best_design, teacher_checkpoint
 from serl_codesign.training import load_teacher, make_env, preset_of
 
 G = 9.81
@@ -124,7 +125,8 @@ def evaluate(run_dir: Path, speeds: tuple[float, ...] = (0.25, 0.5, 0.75), num_e
     4 pushes that one stream shared by all of them would give."""
     run_dir = Path(run_dir)
     preset, task, _ = preset_of(run_dir)
-    best = json.loads((run_dir / "best_design.json").read_text())
+    best = read_best_design(run_dir)
+    teacher_checkpoint(run_dir)  # checked before the robots are built (load_teacher reads it again)
     design = design or (best["thigh_m"], best["shin_m"])
     designs = np.tile(np.asarray(design, dtype=np.float64), (num_envs, 1))
     env = make_env(preset, task, designs, seed=seed, envs_per_individual=1, pushes="per_robot")

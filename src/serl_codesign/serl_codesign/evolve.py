@@ -27,6 +27,7 @@ from serl_codesign.evolution import (
     history_fit,
 )
 from serl_codesign.presets import Preset
+from serl_codesign.runfiles import evolve_checkpoint, read_json
 from serl_codesign.training import make_env, make_runner, train_cfg_for
 
 HISTORY_FIELDS = ["iteration", "phase", "env_steps", "wall_time_s", "mean_reward", "max_fitness",
@@ -82,8 +83,12 @@ def evolve(task: str, preset: Preset, seed: int, out: Path, resume: bool = False
     run_config = {"task": task, "preset": preset.name, "seed": seed, "pushes": pushes, "randomization": "per_replica",
                   "preset_values": preset.to_dict(), "train_cfg": train_cfg, "ga": ga.cfg.to_dict()}
     config_path = out / "run_config.json"
+    ckpt_path = out / "checkpoint.pt"
+    ck = None  # run files read and checked before anything is written
     if resume and config_path.exists():
-        _check_resumable(json.loads(config_path.read_text()), run_config, out)
+        _check_resumable(read_json(config_path, "run config"), run_config, out)
+    if resume and ckpt_path.exists():
+        ck = evolve_checkpoint(ckpt_path)  # torch.load(weights_only=True): tensors and containers only
     config_path.write_text(json.dumps(run_config, indent=2))
 
     designs = ga.initial_population()
@@ -93,9 +98,7 @@ def evolve(task: str, preset: Preset, seed: int, out: Path, resume: bool = False
     history: list[dict] = []
     chunk, env_steps, wall = 0, 0, 0.0
     stopped_by: str | None = None
-    ckpt_path = out / "checkpoint.pt"
-    if resume and ckpt_path.exists():
-        ck = torch.load(ckpt_path, weights_only=False)
+    if ck is not None:
         runner.alg.load(ck["alg"], None, True)
         runner.alg.learning_rate = ck["learning_rate"]
         for g in runner.alg.optimizer.param_groups:
@@ -149,7 +152,7 @@ def evolve(task: str, preset: Preset, seed: int, out: Path, resume: bool = False
         bar.update(1)
         torch.save({"alg": runner.alg.save(), "learning_rate": runner.alg.learning_rate,
                     "learning_iteration": runner.current_learning_iteration, "ga": ga.state_dict(),
-                    "warm_rng": warm_rng.bit_generator.state, "designs": designs, "history": history,
+                    "warm_rng": warm_rng.bit_generator.state, "designs": designs.tolist(), "history": history,
                     "chunk": chunk, "env_steps": env_steps, "wall_time_s": wall, "stopped_by": stopped_by},
                    ckpt_path)
         _write_history(out / "history.csv", history)

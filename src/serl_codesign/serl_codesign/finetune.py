@@ -23,8 +23,9 @@ import torch
 from rsl_rl.runners import DistillationRunner, OnPolicyRunner
 from tensordict import TensorDict
 
-from serl_codesign.distill import eval_stats, load_widened
+from serl_codesign.distill import eval_stats, load_teacher_weights, load_widened
 from serl_codesign.evolve import peak_rss_mb
+from serl_codesign.runfiles import student_checkpoint, teacher_checkpoint
 from serl_codesign.training import learn_with_progress, load_run_config, make_env, preset_of
 
 LATENT = "latent"  # the obs group PPO's actor sees: the frozen student's y_t
@@ -84,7 +85,8 @@ def finetune(run_dir: Path, init_from: Path, iterations: int, out_dir: Path, num
     run_dir, out_dir = Path(run_dir), Path(out_dir)
     preset, task, _ = preset_of(run_dir)
     rc = load_run_config(run_dir)
-    prev = torch.load(init_from, weights_only=False)
+    prev = student_checkpoint(init_from)  # every input read and checked before anything is written
+    teacher_ck = teacher_checkpoint(run_dir)
     t, s = prev["design"]
     out_dir.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(seed)
@@ -93,7 +95,7 @@ def finetune(run_dir: Path, init_from: Path, iterations: int, out_dir: Path, num
     env = make_env(preset, task, np.array([[t, s]]), seed=seed, envs_per_individual=num_envs, pushes="per_robot")
     with open(os.devnull, "w") as devnull, contextlib.redirect_stdout(devnull):
         distilled = DistillationRunner(env, copy.deepcopy(prev["cfg"]), log_dir=None, device="cpu")
-        distilled.load(str(run_dir / "teacher.pt"))
+        load_teacher_weights(distilled, teacher_ck, run_dir)
     student, teacher = distilled.alg.get_policy(), distilled.alg.teacher
     load_widened(student, dict(prev["student_state_dict"]))
     student.eval()
@@ -104,7 +106,7 @@ def finetune(run_dir: Path, init_from: Path, iterations: int, out_dir: Path, num
     with open(os.devnull, "w") as devnull, contextlib.redirect_stdout(devnull):
         runner = OnPolicyRunner(wrapped, copy.deepcopy(cfg), log_dir=str(out_dir / "tensorboard"), device="cpu")
     runner.alg.actor.mlp.load_state_dict(student.mlp.state_dict())
-    runner.alg.critic.load_state_dict(torch.load(run_dir / "teacher.pt", weights_only=False)["critic_state_dict"])
+    runner.alg.critic.load_state_dict(teacher_ck["critic_state_dict"])
     wall = learn_with_progress(runner, iterations, out_dir / "rsl_rl.log", "finetune")
     student.mlp.load_state_dict(runner.alg.actor.mlp.state_dict())
     state = student.state_dict()

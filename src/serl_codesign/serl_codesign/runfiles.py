@@ -24,7 +24,8 @@ MAX_JSON_BYTES = 64 << 20
 # Written by `serl evolve` before checkpoints held lists only: its population as an ndarray.
 # These rebuild a numeric array and nothing else (an object array's items would still pass
 # the weights-only unpickler).
-NUMPY_ARRAY_GLOBALS = [np.ndarray, np.dtype, np._core.multiarray._reconstruct]
+NUMPY_ARRAY_GLOBALS = [np.ndarray, np.dtype, np._core.multiarray._reconstruct,
+                       *(type(np.dtype(t)) for t in (np.float64, np.float32, np.int64, np.int32))]
 
 _repr = reprlib.Repr()
 _repr.maxstring, _repr.maxother, _repr.maxlist, _repr.maxdict, _repr.maxlevel = 60, 60, 4, 4, 2

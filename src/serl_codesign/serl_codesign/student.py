@@ -5,12 +5,11 @@ DeployableStudent, into which `to_deployable()` copies them for the bundle."""
 
 from __future__ import annotations
 
-import copy
-
 import torch
 from rsl_rl.models import RNNModel
 from rsl_rl.modules import RNN
 from tensordict import TensorDict
+
 from wow_orin_policy.networks import VELOCITY_DIM, DeployableStudent, estimator_input_dim, mlp
 
 
@@ -69,11 +68,18 @@ class StudentModel(RNNModel):
         return self.rnn.hidden_state, self._frames
 
     def to_deployable(self, velocity_scale: float) -> DeployableStudent:
-        """A batch-1 DeployableStudent carrying copies of these weights."""
-        dep = DeployableStudent(self.obs_dim, self.estimator_dims, self.rnn.rnn.hidden_size, [],
-                                velocity_scale=velocity_scale, estimator_memory=self.estimator_memory,
-                                estimator_history=self.estimator_history)
-        dep.estimator = copy.deepcopy(self.estimator).cpu()
-        dep.rnn = copy.deepcopy(self.rnn.rnn).cpu()
-        dep.head = copy.deepcopy(self.mlp).cpu()
+        """A batch-1 DeployableStudent carrying copies of these weights. It is built from its
+        own layout (what the bundle records) and loaded strictly, so what deploys is exactly
+        the network the runtime rebuilds from policy.yaml."""
+        linears = [m for m in self.mlp if isinstance(m, torch.nn.Linear)]
+        others = [m for m in self.mlp if not isinstance(m, torch.nn.Linear | torch.nn.ELU)]
+        rnn = self.rnn.rnn
+        if others or not isinstance(rnn, torch.nn.GRU) or rnn.num_layers != 1:
+            raise ValueError("the deployable student is an ELU MLP head on a 1-layer GRU; this model differs")
+        dep = DeployableStudent(self.obs_dim, self.estimator_dims, rnn.hidden_size,
+                                [m.out_features for m in linears[:-1]], velocity_scale=velocity_scale,
+                                estimator_memory=self.estimator_memory, estimator_history=self.estimator_history)
+        dep.estimator.load_state_dict(self.estimator.state_dict())
+        dep.rnn.load_state_dict(rnn.state_dict())
+        dep.head.load_state_dict(self.mlp.state_dict())
         return dep.eval()

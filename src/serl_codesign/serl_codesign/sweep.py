@@ -1,6 +1,6 @@
 """`serl sweep`: the trained teacher's reward on every design of the grid (the paper's
-base3D / speed3D figures), next to the GA's answer. `--retrain` trains a fresh policy per
-design on a coarse grid (the expensive check)."""
+base3D / speed3D figures), next to the GA's answer. The expensive independent check, a fresh
+policy trained per design, is serl_codesign.retrain_sweep (`serl sweep --retrain`)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,9 @@ import numpy as np
 import torch
 
 from serl_codesign.evaluate import rollout
-from serl_codesign.training import load_teacher, make_env, make_runner, preset_of
+from serl_codesign.retrain_sweep import design_grid
+from serl_codesign.runfiles import read_best_design, teacher_checkpoint
+from serl_codesign.training import load_teacher, make_env, preset_of
 
 
 def quadratic_optimum(values: np.ndarray, grid: np.ndarray) -> tuple[int, int, np.ndarray]:
@@ -59,7 +61,7 @@ def summarize(values: np.ndarray, grid: np.ndarray, ga: tuple[float, float] | No
     return out
 
 
-def sweep(run_dir: Path, retrain: bool = False, replicas: int = 16, episode_s: float = 10.0,
+def sweep(run_dir: Path, replicas: int = 16, episode_s: float = 10.0,
           seed: int = 777, pushes: str = "per_replica", accounting: str = "fitness",
           name: str | None = None) -> dict:
     """One rollout of the teacher on every design gives two reward accountings:
@@ -82,10 +84,11 @@ def sweep(run_dir: Path, retrain: bool = False, replicas: int = 16, episode_s: f
         raise ValueError(f"episode_s must be a finite number of seconds >= 0.02, got {episode_s!r}")
     run_dir = Path(run_dir)
     preset, task, _ = preset_of(run_dir)
-    step = 0.05 if retrain else 0.01
-    values = np.round(np.arange(0.20, 0.40 + 1e-9, step), 2)
+    best_path = run_dir / "best_design.json"  # run files checked before the long rollout
+    best = read_best_design(run_dir) if best_path.exists() else None
+    teacher_checkpoint(run_dir)
+    values = design_grid(0.01)
     designs = np.array([(t, s) for t in values for s in values])
-    steps = int(round(episode_s / 0.02))
     per_design = {k: np.zeros(len(designs)) for k in ("fitness", "episode", "fall_rate")}
 
     def record(k: slice, st, n: int) -> None:
@@ -93,35 +96,23 @@ def sweep(run_dir: Path, retrain: bool = False, replicas: int = 16, episode_s: f
         per_design["episode"][k] = st.reward.reshape(n, -1).mean(axis=1)
         per_design["fall_rate"][k] = st.fell.reshape(n, -1).mean(axis=1)
 
-    if retrain:
-        for k, d in enumerate(designs):
-            env = make_env(preset, task, d[None], seed=seed, envs_per_individual=64, pushes=pushes)
-            runner = make_runner(env, load_teacher_cfg(run_dir), log_dir=None)
-            torch.manual_seed(seed)
-            with open("/dev/null", "w") as devnull:
-                runner.learn_quietly(preset.warmup_iterations, devnull)
-            record(slice(k, k + 1), rollout(env, runner.get_inference_policy(), steps), 1)
-    else:
-        env = make_env(preset, task, designs, seed=seed, envs_per_individual=replicas, pushes=pushes)
-        runner = load_teacher(run_dir, env)
-        torch.manual_seed(seed)
-        record(slice(None), rollout(env, runner.get_inference_policy(), steps), len(designs))
+    env = make_env(preset, task, designs, seed=seed, envs_per_individual=replicas, pushes=pushes)
+    runner = load_teacher(run_dir, env)
+    torch.manual_seed(seed)
+    steps = int(round(episode_s / env.dt))
+    record(slice(None), rollout(env, runner.get_inference_policy(), steps), len(designs))
     grids = {k: v.reshape(len(values), len(values)) for k, v in per_design.items()}
-    ga = None
-    best_path = run_dir / "best_design.json"
-    if best_path.exists():
-        b = json.loads(best_path.read_text())
-        ga = (b["thigh_m"], b["shin_m"])
+    ga = None if best is None else (best["thigh_m"], best["shin_m"])
     other = "episode" if accounting == "fitness" else "fitness"
     out = {
-        "task": task, "retrain": retrain, "episode_s": episode_s, "replicas": replicas, "pushes": pushes,
+        "task": task, "retrain": False, "episode_s": episode_s, "replicas": replicas, "pushes": pushes,
         "accounting": accounting, "thigh_m": values.tolist(), "shin_m": values.tolist(),
         **summarize(values, grids[accounting], ga),
         "ga_design": None if ga is None else {"thigh_m": ga[0], "shin_m": ga[1]},
         f"{other}_accounting": summarize(values, grids[other], ga),
         "fall_rate": grids["fall_rate"].round(4).tolist(),
     }
-    name = name or ("sweep_retrain" if retrain else "sweep")
+    name = name or "sweep"
     (run_dir / f"{name}.json").write_text(json.dumps(out, indent=1))
     from serl_codesign.plots import plot_sweep
 

@@ -164,7 +164,7 @@ def test_bad_arguments_exit_2(tmp_path: Path):
 
 def test_distill_and_bundle(uninterrupted: Path, tmp_path: Path):
     """Phase 2 on the smoke run: the student and estimator train, the bundle loads, and its
-    TorchScript student equals the eager model."""
+    student (weights in the runtime's own network) equals the eager model."""
     p = _serl("distill", "--run", str(uninterrupted), "--iterations", "2")
     stdout, stderr = p.communicate(timeout=600)
     assert p.returncode == 0, stderr
@@ -194,8 +194,8 @@ def test_distill_and_bundle(uninterrupted: Path, tmp_path: Path):
     assert p.returncode == 0, stderr
     res = json.loads(stdout.strip().splitlines()[-1])
     assert res["finetune_iterations"] == 1 and res["student"]["velocity_rmse_mps"] > 0
-    tuned = torch.load(tmp_path / "ft" / "student.pt", weights_only=False)
-    before = torch.load(uninterrupted / "distill" / "student.pt", weights_only=False)
+    tuned = torch.load(tmp_path / "ft" / "student.pt", weights_only=True)
+    before = torch.load(uninterrupted / "distill" / "student.pt", weights_only=True)
     assert tuned["cfg"] == before["cfg"]
     changed = {k for k, w in tuned["student_state_dict"].items() if not torch.equal(w, before["student_state_dict"][k])}
     assert changed and all(k.startswith("mlp.") for k in changed), changed  # only the head moved
@@ -213,7 +213,7 @@ def test_distill_and_bundle(uninterrupted: Path, tmp_path: Path):
     p = _serl("bundle", "--run", str(uninterrupted), "--out", str(out))
     stdout, stderr = p.communicate(timeout=600)
     assert p.returncode == 0, stderr
-    assert json.loads(stdout.strip().splitlines()[-1])["jit_max_abs_diff"] < 1e-5
+    assert json.loads(stdout.strip().splitlines()[-1])["parity_max_abs_diff"] < 1e-5
     from wow_orin_policy.bundle import load_bundle
 
     b = load_bundle(out)

@@ -1,32 +1,46 @@
-"""The design bundle (SPEC §6): the one contract between offline training and the runtime.
+"""The design bundle: the one contract between offline training and the runtime.
 
 `write_bundle` (called by serl_codesign) and `load_bundle` (called by the policy node)
 both live here, so the file names, fields and checks cannot drift apart. Loading validates
-every field and fails with ONE `BundleError` naming the file and the field.
+every field and fails with ONE `BundleError` naming the file and the field. Bundle files
+are untrusted input: no message echoes a value whole (`_show` abbreviates), every text file
+is size-capped, policy.yaml may not use YAML aliases or deep nesting, and physically absurd
+values (gains, scales, rates, command ranges outside `LIMITS`) are refused.
 
 Layout of a bundle directory:
-  design.json   thigh_m, shin_m, task, seed, fitness (summary dict), versions (dict), extra
-  robot.xml     MJCF for the design (wow_orin_description.build_mjcf)
-  robot.urdf    URDF for the design (wow_orin_description.build_urdf)
-  policy.yaml   joint_names, default_pose, action_scale, action_clip, kp, kd, control_dt,
-                observation (ObservationConfig.to_dict()), student {file, input_dim, outputs},
-                estimator (Kalman filter noise), commands (trained cmd_vel ranges, optional)
-  student.pt    TorchScript student at batch 1: forward((1, 38)) -> (1, 12) = [action (9),
-                base linear velocity estimate (3, body frame, m/s)], reset() zeroes the GRU
-  student.onnx  optional
-  teacher.pt    the teacher checkpoint (not loaded by the runtime)
+  design.json          thigh_m, shin_m, task, seed, fitness (summary dict), versions, extra
+  robot.xml            MJCF for the design (wow_orin_description.build_mjcf)
+  robot.urdf           URDF for the design (wow_orin_description.build_urdf)
+  policy.yaml          joint_names, default_pose, action_scale, action_clip, kp, kd, control_dt,
+                       observation (ObservationConfig.to_dict()), student {file, format,
+                       input_dim, outputs, layout (networks.StudentLayout)}, estimator (Kalman
+                       filter noise), commands (trained cmd_vel ranges, optional)
+  student.safetensors  the student's weights only: tensors, no code. The runtime builds its own
+                       DeployableStudent from policy.yaml's layout and loads them into it:
+                       forward((1, 38)) -> (1, 12) = [action (9), base linear velocity estimate
+                       (3, body frame, m/s)], reset() zeroes the GRU
+  teacher.pt           the teacher checkpoint (tensors and plain containers; never opened by
+                       the runtime; serl loads it with torch.load(weights_only=True))
 
-Runtime code: imports torch, yaml and wow_orin_description only (never serl_codesign/rsl_rl).
+A TorchScript or pickle student (student.pt, as format 1 wrote) is never loaded: a bundle
+whose policy.yaml names one is refused, and such a file beside student.safetensors is
+ignored with one note (`Bundle.notes`).
+
+Runtime code: imports torch, safetensors, yaml and wow_orin_description only (never
+serl_codesign/rsl_rl).
 """
 
 from __future__ import annotations
 
-import copy
 import importlib.metadata
 import json
 import math
+import os
 import platform
+import re
+import reprlib
 import shutil
+import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,23 +49,29 @@ from typing import Any
 import numpy as np
 import torch
 import yaml
+from safetensors import SafetensorError
+from safetensors.torch import load as load_safetensors
+from safetensors.torch import save as save_safetensors
+
+from wow_orin_description import load_robot
 from wow_orin_description.mjcf import build_mjcf
 from wow_orin_description.robot import DesignError, check_design
 from wow_orin_description.urdf import build_urdf
-
-from wow_orin_description import load_robot
-from wow_orin_policy.networks import ACTION_DIM, VELOCITY_DIM, export_student
+from wow_orin_policy.networks import ACTION_DIM, VELOCITY_DIM, DeployableStudent, StudentLayout, student_from_weights
 from wow_orin_policy.observation import OBS_DIM, ObservationConfig
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 1: TorchScript student.pt (code; no longer loaded)
 DESIGN_FILE = "design.json"
 MJCF_FILE = "robot.xml"
 URDF_FILE = "robot.urdf"
 POLICY_FILE = "policy.yaml"
-STUDENT_FILE = "student.pt"
-ONNX_FILE = "student.onnx"
+STUDENT_FILE = "student.safetensors"
+STUDENT_FORMAT = "safetensors"
 TEACHER_FILE = "teacher.pt"
 REQUIRED_FILES = (DESIGN_FILE, MJCF_FILE, URDF_FILE, POLICY_FILE, STUDENT_FILE, TEACHER_FILE)
+# Files that could carry code (TorchScript, pickle) or that an older writer left: never opened.
+CODE_FILE_SUFFIXES = (".pt", ".pth", ".pkl", ".pickle", ".jit", ".onnx")
+LEGACY_STUDENT_FILES = ("student.pt", "student.onnx")  # removed by write_bundle
 DEFAULT_ESTIMATOR = {
     "type": "kalman",  # state: base linear velocity (body frame); IMU acceleration predicts
     "process_noise_acc": 2.0,  # m/s² std of the IMU-driven prediction (unmodelled accel, bias)
@@ -59,6 +79,38 @@ DEFAULT_ESTIMATOR = {
     "initial_std": 0.5,  # m/s
 }
 POSE_TOLERANCE = 1e-6  # default_pose must be the description's standing pose for the design
+MAX_TEXT_BYTES = 1 << 20  # design.json, policy.yaml, robot.xml, robot.urdf (each is a few kB)
+MAX_YAML_DEPTH = 16  # policy.yaml nests 3 levels deep
+MAX_HEADER_BYTES = 1 << 16  # safetensors JSON header beyond the tensors themselves
+# Physically plausible ranges for the Wow Orin (10.5 kg, A1 motors). kp/kd stay well inside
+# what the A1 command can encode at the joint (K_P <= 16 at the rotor, x 9.1² gear: ~1300).
+LIMITS: dict[str, tuple[float, float]] = {
+    "kp": (0.0, 1000.0),  # N·m/rad at the joint (the joint table has 100-150)
+    "kd": (0.0, 50.0),  # N·m·s/rad (3)
+    "action_scale": (1e-3, 1.0),  # rad per unit action (0.25)
+    "action_clip": (1e-3, 100.0),  # units of action (5)
+    "max_target_offset": (0.0, math.pi),  # action_scale x action_clip: rad from the default pose
+    "control_dt": (1e-3, 0.1),  # s: 10-1000 Hz (0.02)
+    "vx": (-3.0, 3.0),  # m/s (-0.2 .. 0.8)
+    "vy": (-3.0, 3.0),  # m/s
+    "yaw_rate": (-6.0, 6.0),  # rad/s
+    "process_noise_acc": (1e-6, 100.0),  # m/s²
+    "measurement_noise_vel": (1e-6, 10.0),  # m/s
+    "initial_std": (1e-6, 10.0),  # m/s
+}
+TASK_NAME = re.compile(r"[A-Za-z0-9_\-]{1,64}")
+
+_repr = reprlib.Repr()
+_repr.maxlevel, _repr.maxlist, _repr.maxdict, _repr.maxtuple = 2, 4, 4, 4
+_repr.maxstring, _repr.maxother, _repr.maxlong = 40, 40, 24
+
+
+def _show(v: Any) -> str:
+    """An untrusted value for a message: abbreviated (bounded length, depth and items)."""
+    try:
+        return _repr.repr(v)
+    except Exception:  # noqa: BLE001 - a hostile object must not break the error path
+        return f"<{type(v).__name__}>"
 
 
 class BundleError(ValueError):
@@ -85,8 +137,10 @@ class Bundle:
     control_dt: float
     observation: ObservationConfig
     estimator: dict
-    student: torch.jit.ScriptModule = field(repr=False)
+    student: DeployableStudent = field(repr=False)  # built here from the layout; weights only from the file
+    layout: StudentLayout | None = None
     commands: dict[str, tuple[float, float]] = field(default_factory=dict)  # trained cmd_vel ranges
+    notes: list[str] = field(default_factory=list)  # one line per ignored file (never executed)
     design: dict = field(default_factory=dict, repr=False)  # design.json as read
     policy: dict = field(default_factory=dict, repr=False)  # policy.yaml as read
 
@@ -99,7 +153,7 @@ class Bundle:
 def software_versions() -> dict[str, str]:
     """Versions of what trained the policy (recorded in design.json for reproducibility)."""
     out = {"python": platform.python_version()}
-    for dist in ("torch", "numpy", "mujoco", "rsl-rl-lib", "filterpy"):
+    for dist in ("torch", "numpy", "mujoco", "rsl-rl-lib", "filterpy", "safetensors"):
         try:
             out[dist] = importlib.metadata.version(dist)
         except importlib.metadata.PackageNotFoundError:
@@ -112,26 +166,57 @@ def software_versions() -> dict[str, str]:
     return out
 
 
+def student_bytes(student: DeployableStudent) -> tuple[StudentLayout, bytes]:
+    """The student as (layout, safetensors bytes): what write_bundle stores and
+    `student_from_bytes` reads back (tests and `serl bundle` check parity through this)."""
+    if not isinstance(student, DeployableStudent):
+        raise BundleError(f"write_bundle: the student must be a DeployableStudent (weights only), "
+                          f"got {type(student).__name__[:40]}")
+    layout = student.layout
+    try:
+        StudentLayout.from_dict(layout.to_dict())
+    except ValueError as e:
+        raise BundleError(f"write_bundle: student layout: {e}") from None
+    return layout, save_safetensors(student.weights(), metadata={"format": "wow_orin_student", "version": "1"})
+
+
+def student_from_bytes(layout: StudentLayout, data: bytes) -> DeployableStudent:
+    """The runtime's DeployableStudent of `layout` with the weights in `data` (safetensors).
+    Raises ValueError (no value echoed) for a file that is not that network's weights."""
+    if len(data) > 4 * layout.num_parameters() + MAX_HEADER_BYTES:
+        raise ValueError(f"{len(data)} bytes, more than the layout's {layout.num_parameters()} float32 "
+                         f"weights need")
+    try:
+        tensors = load_safetensors(data)
+    except (SafetensorError, ValueError, RuntimeError, OverflowError) as e:
+        raise ValueError(f"not a safetensors file ({type(e).__name__}: {_show(str(e).splitlines()[0])})") from None
+    return student_from_weights(layout, tensors)
+
+
 def write_bundle(out_dir: str | Path, thigh: float, shin: float, task: str, seed: int,
-                 student_module: torch.nn.Module, teacher_checkpoint_path: str | Path | None,
+                 student_module: DeployableStudent, teacher_checkpoint_path: str | Path | None,
                  action_scale: float, action_clip: float, control_dt: float,
                  observation_cfg: ObservationConfig, fitness_summary: dict,
                  extra: dict | None = None) -> Path:
     """Write a complete bundle and validate it by loading it back (returns the directory).
 
-    `student_module`: a DeployableStudent (exported to TorchScript here; a copy, so the
-    caller's module is untouched) or an already scripted module. `extra` (optional) keys:
-    `commands` ({vx|vy|yaw_rate: [lo, hi]} trained ranges), `estimator` (Kalman settings
-    overriding DEFAULT_ESTIMATOR), `kp`/`kd` (lists; default the joint table), `onnx`
-    (True: also write student.onnx), `design` (dict merged into design.json's `extra`)."""
+    The files are written to a fresh directory beside `out_dir` and loaded back there; only
+    a bundle that loads replaces the files in `out_dir` (a failure leaves it as it was), and
+    a format-1 student.pt / student.onnx left there is removed. `student_module`: a
+    DeployableStudent (its weights and layout are stored, never code). `extra` (optional)
+    keys: `commands` ({vx|vy|yaw_rate: [lo, hi]} trained ranges), `estimator` (Kalman
+    settings overriding DEFAULT_ESTIMATOR), `kp`/`kd` (lists; default the joint table),
+    `design` (dict merged into design.json's `extra`)."""
     extra = dict(extra or {})
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     spec = load_robot()
     try:
         thigh, shin = check_design(thigh, shin, spec.design_space)
     except DesignError as e:
         raise BundleError(f"write_bundle: design: {e}") from None
+    layout, weights = student_bytes(student_module)
+    if teacher_checkpoint_path is None and not (out / TEACHER_FILE).is_file():
+        raise BundleError(f"write_bundle: {TEACHER_FILE}: teacher_checkpoint_path is required")
     design = {
         "format_version": FORMAT_VERSION,
         "thigh_m": thigh,
@@ -142,13 +227,10 @@ def write_bundle(out_dir: str | Path, thigh: float, shin: float, task: str, seed
         "versions": software_versions(),
         "extra": dict(extra.get("design", {})),
     }
-    (out / DESIGN_FILE).write_text(json.dumps(design, indent=2, default=float) + "\n")
-    (out / MJCF_FILE).write_text(build_mjcf(thigh, shin, spec=spec))
-    (out / URDF_FILE).write_text(build_urdf(thigh, shin, spec=spec))
     estimator = {**DEFAULT_ESTIMATOR, **extra.get("estimator", {})}
     policy: dict[str, Any] = {
         "format_version": FORMAT_VERSION,
-        "joint_names": spec.joint_names,
+        "joint_names": list(spec.joint_names),
         "default_pose": [float(x) for x in spec.default_pose(thigh, shin)],
         "action_scale": float(action_scale),
         "action_clip": float(action_clip),
@@ -156,233 +238,333 @@ def write_bundle(out_dir: str | Path, thigh: float, shin: float, task: str, seed
         "kd": [float(x) for x in extra.get("kd", [j.kd for j in spec.joints])],
         "control_dt": float(control_dt),
         "observation": observation_cfg.to_dict(),
-        "student": {"file": STUDENT_FILE, "input_dim": OBS_DIM,
-                    "outputs": {"action": ACTION_DIM, "velocity_estimate": VELOCITY_DIM}},
+        "student": {"file": STUDENT_FILE, "format": STUDENT_FORMAT, "input_dim": OBS_DIM,
+                    "outputs": {"action": ACTION_DIM, "velocity_estimate": VELOCITY_DIM},
+                    "layout": layout.to_dict()},
         "estimator": estimator,
     }
     if "commands" in extra:
         policy["commands"] = {k: [float(v[0]), float(v[1])] for k, v in extra["commands"].items()}
-    (out / POLICY_FILE).write_text(yaml.safe_dump(policy, sort_keys=False))
-    _write_student(student_module, out / STUDENT_FILE)
-    if extra.get("onnx"):
-        _write_onnx(student_module, out / ONNX_FILE)
-    if teacher_checkpoint_path is not None:
-        shutil.copyfile(teacher_checkpoint_path, out / TEACHER_FILE)
-    elif not (out / TEACHER_FILE).exists():
-        raise BundleError(f"write_bundle: {TEACHER_FILE}: teacher_checkpoint_path is required")
-    load_bundle(out)
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        (tmp / DESIGN_FILE).write_text(json.dumps(design, indent=2, default=float) + "\n")
+        (tmp / MJCF_FILE).write_text(build_mjcf(thigh, shin, spec=spec))
+        (tmp / URDF_FILE).write_text(build_urdf(thigh, shin, spec=spec))
+        # No anchors/aliases: load_bundle refuses them (every value is a fresh object anyway).
+        (tmp / POLICY_FILE).write_text(yaml.dump(policy, Dumper=_NoAliasDumper, sort_keys=False))
+        (tmp / STUDENT_FILE).write_bytes(weights)
+        shutil.copyfile(teacher_checkpoint_path if teacher_checkpoint_path is not None else out / TEACHER_FILE,
+                        tmp / TEACHER_FILE)
+        load_bundle(tmp)
+        for f in REQUIRED_FILES:
+            os.replace(tmp / f, out / f)
+        for f in LEGACY_STUDENT_FILES:
+            (out / f).unlink(missing_ok=True)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
     return out
 
 
-def _write_student(module: torch.nn.Module, path: Path) -> None:
-    if isinstance(module, torch.jit.ScriptModule):
-        module.save(str(path))
-        return
-    m = copy.deepcopy(module).cpu().eval()
-    if hasattr(m, "reset"):
-        m.reset()  # the exported memory starts at zero
-    export_student(m, str(path))
-
-
-def _write_onnx(module: torch.nn.Module, path: Path) -> None:
-    m = copy.deepcopy(module).cpu().eval()
-    torch.onnx.export(m, (torch.zeros(1, OBS_DIM),), str(path), input_names=["obs"], output_names=["out"],
-                      dynamo=False)
+class _NoAliasDumper(yaml.SafeDumper):
+    def ignore_aliases(self, data: Any) -> bool:
+        return True
 
 
 # -- loader ----------------------------------------------------------------------------------
+def _where(root: Path) -> str:
+    return _repr.repr(str(root)).strip("'") if len(str(root)) > 200 else str(root)
+
+
 def _err(root: Path, file: str, fld: str | None, msg: str) -> BundleError:
-    where = f"{root / file}" + (f": field {fld!r}" if fld else "")
+    where = f"{_where(root)}/{file}" + (f": field {fld!r}" if fld else "")
     return BundleError(f"bundle {where}: {msg}")
 
 
-def _number(root: Path, file: str, d: dict, key: str, positive: bool = False) -> float:
+def _read_bytes(root: Path, file: str, cap: int, what: str) -> bytes:
+    """A bundle file of at most `cap` bytes (checked before reading; `what` says why)."""
+    f = root / file
+    try:
+        size = f.stat().st_size
+        if size > cap:
+            raise _err(root, file, None, f"{size} bytes, more than {what} ({cap})")
+        with f.open("rb") as fh:
+            return fh.read(cap + 1)
+    except OSError as e:
+        raise _err(root, file, None, f"cannot be read ({e.strerror or type(e).__name__})") from None
+
+
+def _read_text(root: Path, file: str) -> str:
+    """A bundle text file, size-capped (a few kB is normal)."""
+    try:
+        return _read_bytes(root, file, MAX_TEXT_BYTES, "a bundle text file may have").decode("utf-8")
+    except UnicodeDecodeError:
+        raise _err(root, file, None, "not UTF-8 text") from None
+
+
+def _number(root: Path, file: str, d: dict, key: str, limits: tuple[float, float] | None = None,
+            positive: bool = False, label: str | None = None) -> float:
+    name = label or key
     if key not in d:
-        raise _err(root, file, key, "missing")
+        raise _err(root, file, name, "missing")
     v = d[key]
     if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-        raise _err(root, file, key, f"must be a finite number, got {v!r}")
+        raise _err(root, file, name, f"must be a finite number, got {_show(v)}")
     if positive and v <= 0:
-        raise _err(root, file, key, f"must be > 0, got {v!r}")
+        raise _err(root, file, name, f"must be > 0, got {_show(v)}")
+    if limits is not None and not limits[0] <= v <= limits[1]:
+        raise _err(root, file, name, f"{_show(v)} is outside the plausible range [{limits[0]:g}, {limits[1]:g}]")
     return float(v)
 
 
-def _vector(root: Path, file: str, d: dict, key: str, n: int, nonneg: bool = False) -> np.ndarray:
+def _vector(root: Path, file: str, d: dict, key: str, n: int,
+            limits: tuple[float, float] | None = None) -> np.ndarray:
     if key not in d:
         raise _err(root, file, key, "missing")
     v = d[key]
     if not isinstance(v, list) or not all(isinstance(x, int | float) and not isinstance(x, bool) for x in v):
-        raise _err(root, file, key, f"must be a list of {n} numbers, got {v!r}")
+        raise _err(root, file, key, f"must be a list of {n} numbers, got {_show(v)}")
     if len(v) != n:
         raise _err(root, file, key, f"needs {n} values (one per joint), got {len(v)}")
     a = np.asarray(v, dtype=np.float64)
-    if not np.isfinite(a).all() or (nonneg and (a < 0).any()):
-        raise _err(root, file, key, f"values must be finite{' and >= 0' if nonneg else ''}, got {v}")
+    bad = np.flatnonzero(~np.isfinite(a) | ((a < limits[0]) | (a > limits[1]) if limits else False))
+    if bad.size:
+        i = int(bad[0])
+        rng = f" in the plausible range [{limits[0]:g}, {limits[1]:g}]" if limits else ""
+        raise _err(root, file, f"{key}[{i}]", f"must be finite{rng}, got {_show(v[i])}")
     return a
 
 
 def _read_design(root: Path) -> dict:
-    f = root / DESIGN_FILE
     try:
-        d = json.loads(f.read_text())
-    except (OSError, ValueError) as e:
-        raise _err(root, DESIGN_FILE, None, f"not valid JSON ({e})") from None
+        d = json.loads(_read_text(root, DESIGN_FILE))
+    except (ValueError, RecursionError) as e:  # JSONDecodeError, too-long ints, deep nesting
+        raise _err(root, DESIGN_FILE, None, f"not valid JSON ({_show(str(e).splitlines()[0] if str(e) else '')})") \
+            from None
     if not isinstance(d, dict):
-        raise _err(root, DESIGN_FILE, None, "must hold a JSON object")
+        raise _err(root, DESIGN_FILE, None, f"must hold a JSON object, got a {type(d).__name__}")
     for k in ("thigh_m", "shin_m"):
         _number(root, DESIGN_FILE, d, k, positive=True)
     try:
         check_design(d["thigh_m"], d["shin_m"])
     except DesignError as e:
         raise _err(root, DESIGN_FILE, "thigh_m/shin_m", f"outside the design space: {e}") from None
-    if not isinstance(d.get("task"), str) or not d["task"]:
-        raise _err(root, DESIGN_FILE, "task", f"must be a non-empty string, got {d.get('task')!r}")
+    if not isinstance(d.get("task"), str) or not TASK_NAME.fullmatch(d["task"]):
+        raise _err(root, DESIGN_FILE, "task", f"must be a task name (letters, digits, _ -), got {_show(d.get('task'))}")
     if isinstance(d.get("seed"), bool) or not isinstance(d.get("seed"), int):
-        raise _err(root, DESIGN_FILE, "seed", f"must be an integer, got {d.get('seed')!r}")
+        raise _err(root, DESIGN_FILE, "seed", f"must be an integer, got {_show(d.get('seed'))}")
     for k in ("fitness", "versions"):
         if not isinstance(d.get(k), dict):
-            raise _err(root, DESIGN_FILE, k, f"must be a dict, got {d.get(k)!r}")
+            raise _err(root, DESIGN_FILE, k, f"must be a dict, got {_show(d.get(k))}")
     return d
 
 
 def _check_model_file(root: Path, file: str, tag: str, joint_names: list[str], attr: str) -> None:
-    """robot.xml / robot.urdf parse and contain every actuated joint (no MuJoCo needed)."""
+    """robot.xml / robot.urdf parse and contain every actuated joint (no MuJoCo needed).
+    A DOCTYPE (entities: the billion-laughs expansion) is refused before parsing."""
+    text = _read_text(root, file)
+    if "<!DOCTYPE" in text or "<!ENTITY" in text:
+        raise _err(root, file, None, "holds a DOCTYPE/ENTITY declaration, which model files never need")
     try:
-        tree = ET.parse(root / file)
-    except (OSError, ET.ParseError) as e:
-        raise _err(root, file, None, f"not valid XML ({e})") from None
+        tree = ET.ElementTree(ET.fromstring(text))
+    except ET.ParseError as e:
+        raise _err(root, file, None, f"not valid XML ({_show(str(e))})") from None
     if tree.getroot().tag != tag:
-        raise _err(root, file, None, f"root element is <{tree.getroot().tag}>, expected <{tag}>")
+        raise _err(root, file, None, f"root element is <{_show(tree.getroot().tag)}>, expected <{tag}>")
     names = {j.get(attr) for j in tree.iter("joint")}
     missing = [n for n in joint_names if n not in names]
     if missing:
         raise _err(root, file, "joint", f"lacks the actuated joints {missing}")
 
 
+class _BundleYamlLoader(yaml.SafeLoader):
+    """SafeLoader without aliases (a bundle never needs one; an alias bomb is refused when
+    parsed, not when some message expands it) and with a nesting limit (no RecursionError)."""
+
+    depth = 0
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            mark = self.peek_event().start_mark
+            raise yaml.composer.ComposerError(None, None, "YAML aliases (*name) are not allowed in a bundle", mark)
+        self.depth += 1
+        try:
+            if self.depth > MAX_YAML_DEPTH:
+                raise yaml.composer.ComposerError(None, None, f"nested deeper than {MAX_YAML_DEPTH} levels",
+                                                  self.peek_event().start_mark)
+            return super().compose_node(parent, index)
+        finally:
+            self.depth -= 1
+
+
+def _yaml_error(e: Exception) -> str:
+    mark = getattr(e, "problem_mark", None)
+    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+    problem = getattr(e, "problem", None) or (str(e).splitlines()[0] if str(e) else type(e).__name__)
+    return f"{_show(str(problem))[1:-1] if isinstance(problem, str) else type(e).__name__}{where}"
+
+
 def _read_policy(root: Path, thigh: float, shin: float) -> dict:
-    f = root / POLICY_FILE
+    text = _read_text(root, POLICY_FILE)
     try:
-        p = yaml.safe_load(f.read_text())
-    except (OSError, yaml.YAMLError) as e:
-        raise _err(root, POLICY_FILE, None, f"not valid YAML ({e})") from None
+        p = yaml.load(text, Loader=_BundleYamlLoader)  # noqa: S506 - a SafeLoader subclass
+    except (yaml.YAMLError, ValueError, RecursionError) as e:  # ValueError: a 5000-digit int
+        raise _err(root, POLICY_FILE, None, f"not valid YAML ({_yaml_error(e)})") from None
     if not isinstance(p, dict):
-        raise _err(root, POLICY_FILE, None, "must hold a mapping")
+        raise _err(root, POLICY_FILE, None, f"must hold a mapping, got a {type(p).__name__}")
+    if p.get("format_version") != FORMAT_VERSION:
+        v = p.get("format_version")
+        hint = (" (format 1 ran a TorchScript student.pt, which is code; rebuild the bundle with `serl bundle`)"
+                if v == 1 else "")
+        raise _err(root, POLICY_FILE, "format_version", f"is {_show(v)}, this software reads {FORMAT_VERSION}{hint}")
     spec = load_robot()
     names = p.get("joint_names")
     if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
-        raise _err(root, POLICY_FILE, "joint_names", f"must be a list of joint names, got {names!r}")
+        raise _err(root, POLICY_FILE, "joint_names", f"must be a list of joint names, got {_show(names)}")
     if len(names) != spec.num_joints:
         raise _err(root, POLICY_FILE, "joint_names",
                    f"has {len(names)} joints, the robot has {spec.num_joints}: {spec.joint_names}")
     if names != spec.joint_names:
         raise _err(root, POLICY_FILE, "joint_names",
-                   f"{names} differ from the joint table (names and order) {spec.joint_names}")
+                   f"{_show(names)} differ from the joint table (names and order) {spec.joint_names}")
     n = spec.num_joints
     pose = _vector(root, POLICY_FILE, p, "default_pose", n)
     want = np.asarray(spec.default_pose(thigh, shin))
     if np.abs(pose - want).max() > POSE_TOLERANCE:
         raise _err(root, POLICY_FILE, "default_pose",
-                   f"{pose.tolist()} is not the standing pose of design {thigh}/{shin} ({want.tolist()})")
+                   f"is not the standing pose of design {thigh}/{shin} ({[round(x, 4) for x in want.tolist()]})")
     out: dict[str, Any] = {"joint_names": names, "default_pose": pose}
-    out["action_scale"] = _number(root, POLICY_FILE, p, "action_scale", positive=True)
-    out["action_clip"] = _number(root, POLICY_FILE, p, "action_clip", positive=True)
-    out["control_dt"] = _number(root, POLICY_FILE, p, "control_dt", positive=True)
-    out["kp"] = _vector(root, POLICY_FILE, p, "kp", n, nonneg=True)
-    out["kd"] = _vector(root, POLICY_FILE, p, "kd", n, nonneg=True)
+    for k in ("action_scale", "action_clip", "control_dt"):
+        out[k] = _number(root, POLICY_FILE, p, k, LIMITS[k])
+    offset = out["action_scale"] * out["action_clip"]
+    if offset > LIMITS["max_target_offset"][1]:
+        raise _err(root, POLICY_FILE, "action_scale x action_clip",
+                   f"{offset:.3g} rad from the default pose, more than {LIMITS['max_target_offset'][1]:.3g}")
+    out["kp"] = _vector(root, POLICY_FILE, p, "kp", n, LIMITS["kp"])
+    out["kd"] = _vector(root, POLICY_FILE, p, "kd", n, LIMITS["kd"])
 
     o = p.get("observation")
     if not isinstance(o, dict):
-        raise _err(root, POLICY_FILE, "observation", f"must be a mapping (ObservationConfig), got {o!r}")
+        raise _err(root, POLICY_FILE, "observation", f"must be a mapping (ObservationConfig), got {_show(o)}")
     if o.get("dim", OBS_DIM) != OBS_DIM:
-        raise _err(root, POLICY_FILE, "observation.dim", f"is {o.get('dim')!r}, this software builds {OBS_DIM}")
-    unknown = set(o) - set(ObservationConfig.__dataclass_fields__) - {"terms", "dim"}
+        raise _err(root, POLICY_FILE, "observation.dim", f"is {_show(o.get('dim'))}, this software builds {OBS_DIM}")
+    unknown = set(map(str, o)) - set(ObservationConfig.__dataclass_fields__) - {"terms", "dim"}
     if unknown:
-        raise _err(root, POLICY_FILE, "observation", f"unknown keys {sorted(unknown)}")
+        raise _err(root, POLICY_FILE, "observation", f"unknown keys {_show(sorted(unknown))}")
     try:
         out["observation"] = ObservationConfig.from_dict(o)
     except (ValueError, TypeError, KeyError) as e:
-        raise _err(root, POLICY_FILE, "observation", str(e)) from None
+        raise _err(root, POLICY_FILE, "observation", _show(str(e))[1:-1]) from None
 
     s = p.get("student")
     if not isinstance(s, dict):
-        raise _err(root, POLICY_FILE, "student", f"must be a mapping, got {s!r}")
-    if s.get("file") != STUDENT_FILE:
-        raise _err(root, POLICY_FILE, "student.file", f"must be {STUDENT_FILE!r}, got {s.get('file')!r}")
+        raise _err(root, POLICY_FILE, "student", f"must be a mapping, got {_show(s)}")
+    if s.get("file") != STUDENT_FILE or s.get("format") != STUDENT_FORMAT:
+        raise _err(root, POLICY_FILE, "student.file",
+                   f"must be {STUDENT_FILE!r} (format {STUDENT_FORMAT!r}), got {_show(s.get('file'))}: "
+                   f"the runtime loads weights only, never a TorchScript or pickle file")
     if s.get("input_dim") != OBS_DIM:
         raise _err(root, POLICY_FILE, "student.input_dim",
-                   f"is {s.get('input_dim')!r}, the observation has {OBS_DIM} values")
+                   f"is {_show(s.get('input_dim'))}, the observation has {OBS_DIM} values")
     want_out = {"action": ACTION_DIM, "velocity_estimate": VELOCITY_DIM}
     if s.get("outputs") != want_out:
-        raise _err(root, POLICY_FILE, "student.outputs", f"must be {want_out}, got {s.get('outputs')!r}")
+        raise _err(root, POLICY_FILE, "student.outputs", f"must be {want_out}, got {_show(s.get('outputs'))}")
+    try:
+        layout = StudentLayout.from_dict(s.get("layout"))
+    except (ValueError, TypeError) as e:
+        raise _err(root, POLICY_FILE, "student.layout", str(e)) from None
+    if layout.obs_dim != OBS_DIM:
+        raise _err(root, POLICY_FILE, "student.layout.obs_dim", f"is {layout.obs_dim}, the observation has {OBS_DIM}")
+    out["layout"] = layout
 
     est = p.get("estimator")
     if not isinstance(est, dict):
-        raise _err(root, POLICY_FILE, "estimator", f"must be a mapping, got {est!r}")
+        raise _err(root, POLICY_FILE, "estimator", f"must be a mapping, got {_show(est)}")
     if est.get("type") != "kalman":
-        raise _err(root, POLICY_FILE, "estimator.type", f"must be 'kalman', got {est.get('type')!r}")
+        raise _err(root, POLICY_FILE, "estimator.type", f"must be 'kalman', got {_show(est.get('type'))}")
+    out["estimator"] = {"type": "kalman"}
     for k in ("process_noise_acc", "measurement_noise_vel", "initial_std"):
-        _number(root, POLICY_FILE, est, k, positive=True)
-    out["estimator"] = dict(est)
+        out["estimator"][k] = _number(root, POLICY_FILE, est, k, LIMITS[k], label=f"estimator.{k}")
 
     cmds: dict[str, tuple[float, float]] = {}
     raw = p.get("commands", {}) or {}
     if not isinstance(raw, dict):
-        raise _err(root, POLICY_FILE, "commands", f"must be a mapping of [lo, hi] ranges, got {raw!r}")
+        raise _err(root, POLICY_FILE, "commands", f"must be a mapping of [lo, hi] ranges, got {_show(raw)}")
     for k, v in raw.items():
         ok = (k in ("vx", "vy", "yaw_rate") and isinstance(v, list) and len(v) == 2
-              and all(isinstance(x, int | float) and math.isfinite(x) for x in v) and v[0] <= v[1])
+              and all(isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) for x in v)
+              and v[0] <= v[1])
         if not ok:
-            raise _err(root, POLICY_FILE, f"commands.{k}", f"must be vx|vy|yaw_rate: [lo, hi], got {v!r}")
+            raise _err(root, POLICY_FILE, f"commands.{_show(str(k))[1:-1]}",
+                       f"must be vx|vy|yaw_rate: [lo, hi], got {_show(v)}")
+        lo, hi = LIMITS[k]
+        if v[0] < lo or v[1] > hi:
+            raise _err(root, POLICY_FILE, f"commands.{k}",
+                       f"{_show(v)} is outside the plausible range [{lo:g}, {hi:g}]")
         cmds[k] = (float(v[0]), float(v[1]))
     out["commands"] = cmds
     out["raw"] = p
     return out
 
 
-def _load_student(root: Path) -> torch.jit.ScriptModule:
-    """Load student.pt and run one zero observation: the output size is checked, not assumed."""
+def _load_student(root: Path, layout: StudentLayout) -> DeployableStudent:
+    """The runtime's own network, built from the layout, with the file's tensors; one zero
+    observation checks the output (size, finite)."""
+    cap = 4 * layout.num_parameters() + MAX_HEADER_BYTES
+    data = _read_bytes(root, STUDENT_FILE, cap, "the layout's weights need")
     try:
-        m = torch.jit.load(str(root / STUDENT_FILE), map_location="cpu")
-    except Exception as e:  # torch raises RuntimeError/ValueError/zip errors for bad files
-        raise _err(root, STUDENT_FILE, None, f"not a TorchScript module ({type(e).__name__}: "
-                   f"{str(e).splitlines()[0] if str(e) else ''})") from None
-    if not hasattr(m, "reset"):
-        raise _err(root, STUDENT_FILE, "reset", "the module has no reset() method (GRU memory)")
-    m.eval()
-    try:
-        with torch.no_grad():
-            m.reset()
-            y = m(torch.zeros(1, OBS_DIM))
-            m.reset()
-    except Exception as e:
-        raise _err(root, STUDENT_FILE, "forward", f"fails on a (1, {OBS_DIM}) input "
-                   f"({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})") from None
+        m = student_from_bytes(layout, data)
+    except ValueError as e:
+        raise _err(root, STUDENT_FILE, None, str(e)) from None
+    with torch.no_grad():
+        m.reset()
+        y = m(torch.zeros(1, OBS_DIM))
+        m.reset()
     want = ACTION_DIM + VELOCITY_DIM
-    if not isinstance(y, torch.Tensor) or tuple(y.shape) != (1, want):
-        shape = tuple(y.shape) if isinstance(y, torch.Tensor) else type(y).__name__
-        raise _err(root, STUDENT_FILE, "outputs", f"forward gives {shape}, expected (1, {want}) = "
-                   f"action {ACTION_DIM} + velocity_estimate {VELOCITY_DIM}")
+    if tuple(y.shape) != (1, want):
+        raise _err(root, STUDENT_FILE, "outputs", f"forward gives {tuple(y.shape)}, expected (1, {want})")
     if not torch.isfinite(y).all():
         raise _err(root, STUDENT_FILE, "outputs", "non-finite output for a zero observation")
     return m
 
 
+def _ignored_files(root: Path) -> list[str]:
+    """Files that could hold code (TorchScript, pickle, ONNX) other than teacher.pt: never
+    opened; one note names them."""
+    try:
+        found = sorted(p.name for p in root.iterdir()
+                       if p.suffix.lower() in CODE_FILE_SUFFIXES and p.name != TEACHER_FILE)
+    except OSError:
+        return []
+    if not found:
+        return []
+    names = ", ".join(_show(n)[1:-1] for n in found[:3]) + (f" and {len(found) - 3} more" if len(found) > 3 else "")
+    return [f"bundle {_where(root)}: ignored {names}: model files that can hold code are never loaded "
+            f"(the student is {STUDENT_FILE}, weights only)"]
+
+
 def load_bundle(path: str | Path) -> Bundle:
     """Read and validate a bundle directory; any problem raises one BundleError."""
     root = Path(path)
-    if not root.is_dir():
-        raise BundleError(f"bundle {root}: not a directory (write one with `serl bundle`)")
-    missing = [f for f in REQUIRED_FILES if not (root / f).is_file()]
+    try:
+        if not root.is_dir():
+            raise BundleError(f"bundle {_where(root)}: not a directory (write one with `serl bundle`)")
+        missing = [f for f in REQUIRED_FILES if not (root / f).is_file()]
+    except OSError as e:  # e.g. a name too long for the file system
+        raise BundleError(f"bundle {_where(root)}: cannot be read ({e.strerror or type(e).__name__})") from None
     if missing:
-        raise _err(root, missing[0], None, f"missing (required files: {', '.join(REQUIRED_FILES)})")
+        hint = (" (a format-1 bundle with a TorchScript student.pt: rebuild it with `serl bundle`)"
+                if missing[0] == STUDENT_FILE and (root / "student.pt").exists() else "")
+        raise _err(root, missing[0], None, f"missing (required files: {', '.join(REQUIRED_FILES)}){hint}")
     d = _read_design(root)
     thigh, shin = float(d["thigh_m"]), float(d["shin_m"])
     p = _read_policy(root, thigh, shin)
     _check_model_file(root, MJCF_FILE, "mujoco", p["joint_names"], "name")
     _check_model_file(root, URDF_FILE, "robot", p["joint_names"], "name")
-    student = _load_student(root)
+    student = _load_student(root, p["layout"])
     return Bundle(path=root, thigh=thigh, shin=shin, task=d["task"], seed=d["seed"], fitness=d["fitness"],
                   versions=d["versions"], joint_names=p["joint_names"], default_pose=p["default_pose"],
                   action_scale=p["action_scale"], action_clip=p["action_clip"], kp=p["kp"], kd=p["kd"],
                   control_dt=p["control_dt"], observation=p["observation"], estimator=p["estimator"],
-                  student=student, commands=p["commands"], design=d, policy=p["raw"])
+                  student=student, layout=p["layout"], commands=p["commands"], notes=_ignored_files(root),
+                  design=d, policy=p["raw"])

@@ -1,11 +1,17 @@
-"""The deployable student: velocity estimator + GRU + MLP head, one TorchScript module.
+"""The deployable student: velocity estimator + GRU + MLP head.
 
-Training (serl_codesign's rsl_rl student model) and deployment (student.pt in a bundle)
-share this definition. At batch 1 the module keeps its GRU hidden state (and the estimator's
-frame history) as buffers: `forward(o_t) -> [action (9), v̂_t (3)]`, `reset()` zeroes them.
+Training (serl_codesign's rsl_rl student model) and deployment share this definition. A
+bundle stores only its weights (student.safetensors) and its layout (policy.yaml), never
+code: the runtime builds this class from the layout and loads the tensors into it, so a
+model file cannot run anything. At batch 1 the module keeps its GRU hidden state (and the
+estimator's frame history) as buffers: `forward(o_t) -> [action (9), v̂_t (3)]`, `reset()`
+zeroes them.
 """
 
 from __future__ import annotations
+
+import math
+from dataclasses import dataclass
 
 import torch
 from torch import nn
@@ -42,6 +48,8 @@ class DeployableStudent(nn.Module):
     noise-free, differenced over a few steps give the leg velocities that the ±1.5 rad/s
     noise on measured joint velocities hides)."""
 
+    __jit_unused_properties__ = ["layout"]  # still scriptable (serl_codesign's parity tests)
+
     def __init__(self, obs_dim: int, estimator_dims: list[int], rnn_hidden_dim: int, head_dims: list[int],
                  velocity_scale: float = 2.0, estimator_memory: bool = False, estimator_history: int = 1):
         super().__init__()
@@ -77,7 +85,140 @@ class DeployableStudent(nn.Module):
         self.obs_history.zero_()
 
 
-def export_student(student: DeployableStudent, path: str) -> None:
-    """Write the TorchScript student (batch 1, CPU, eval mode)."""
-    scripted = torch.jit.script(student.cpu().eval())
-    scripted.save(path)
+    @property
+    def layout(self) -> StudentLayout:
+        """The sizes that rebuild this network (what policy.yaml records)."""
+        linears = [m for m in self.head if isinstance(m, nn.Linear)]
+        est = [m for m in self.estimator if isinstance(m, nn.Linear)]
+        return StudentLayout(obs_dim=self.obs_dim, estimator_dims=tuple(m.out_features for m in est[:-1]),
+                             rnn_hidden_dim=self.rnn.hidden_size, head_dims=tuple(m.out_features for m in linears[:-1]),
+                             velocity_scale=float(self.velocity_scale), estimator_memory=bool(self.estimator_memory),
+                             estimator_history=int(self.estimator_history))
+
+    def weights(self) -> dict[str, torch.Tensor]:
+        """The parameters (no recurrent-state buffers), contiguous float32 CPU copies."""
+        return {k: v.detach().to("cpu", torch.float32).contiguous().clone() for k, v in self.named_parameters()}
+
+
+MAX_WIDTH = 1024  # units per layer: bounds the memory a hostile layout can ask for
+MAX_LAYERS = 6
+MAX_HISTORY = 16
+ACTIVATION = "elu"  # the only activation mlp() builds (rsl_rl's "elu")
+
+
+@dataclass(frozen=True)
+class StudentLayout:
+    """Everything that determines the student's tensors: the runtime builds DeployableStudent
+    from this and accepts a weights file only if its tensors have exactly these shapes."""
+
+    obs_dim: int
+    estimator_dims: tuple[int, ...]
+    rnn_hidden_dim: int
+    head_dims: tuple[int, ...]
+    velocity_scale: float = 2.0
+    estimator_memory: bool = False
+    estimator_history: int = 1
+
+    def __post_init__(self) -> None:
+        def width(name: str, v) -> None:
+            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= MAX_WIDTH:
+                raise ValueError(f"{name} must be an integer in [1, {MAX_WIDTH}]")
+
+        width("obs_dim", self.obs_dim)
+        width("rnn_hidden_dim", self.rnn_hidden_dim)
+        for name in ("estimator_dims", "head_dims"):
+            dims = getattr(self, name)
+            if not isinstance(dims, tuple) or len(dims) > MAX_LAYERS:
+                raise ValueError(f"{name} must be a list of at most {MAX_LAYERS} layer widths")
+            for d in dims:
+                width(name, d)
+        v = self.velocity_scale
+        if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v) and 0 < v <= 100):
+            raise ValueError("velocity_scale must be a number in (0, 100]")
+        if not isinstance(self.estimator_memory, bool):
+            raise ValueError("estimator_memory must be true or false")
+        h = self.estimator_history
+        if isinstance(h, bool) or not isinstance(h, int) or not 1 <= h <= MAX_HISTORY:
+            raise ValueError(f"estimator_history must be an integer in [1, {MAX_HISTORY}]")
+
+    def to_dict(self) -> dict:
+        return {"activation": ACTIVATION, "obs_dim": self.obs_dim, "estimator_dims": list(self.estimator_dims),
+                "rnn_type": "gru", "rnn_hidden_dim": self.rnn_hidden_dim, "head_dims": list(self.head_dims),
+                "velocity_scale": float(self.velocity_scale), "estimator_memory": self.estimator_memory,
+                "estimator_history": self.estimator_history}
+
+    @staticmethod
+    def from_dict(d) -> StudentLayout:
+        """Validated; a ValueError names the field, never echoes its value."""
+        if not isinstance(d, dict):
+            raise ValueError("must be a mapping")
+        fixed = {"activation": ACTIVATION, "rnn_type": "gru"}
+        keys = set(StudentLayout.__dataclass_fields__)
+        unknown = [k for k in d if k not in keys and k not in fixed]
+        if unknown:
+            raise ValueError(f"{len(unknown)} unknown key(s), e.g. {str(unknown[0])[:40]!r}")
+        for k, want in fixed.items():
+            if d.get(k, want) != want:
+                raise ValueError(f"{k} must be {want!r}")
+        missing = [k for k in ("obs_dim", "estimator_dims", "rnn_hidden_dim", "head_dims") if k not in d]
+        if missing:
+            raise ValueError(f"{missing[0]} is missing")
+        args = {k: d[k] for k in keys if k in d}
+        for k in ("estimator_dims", "head_dims"):
+            if not isinstance(args[k], list) or len(args[k]) > MAX_LAYERS:
+                raise ValueError(f"{k} must be a list of at most {MAX_LAYERS} layer widths")
+            args[k] = tuple(args[k])
+        return StudentLayout(**args)
+
+    def build(self) -> DeployableStudent:
+        return DeployableStudent(self.obs_dim, list(self.estimator_dims), self.rnn_hidden_dim, list(self.head_dims),
+                                 velocity_scale=float(self.velocity_scale), estimator_memory=self.estimator_memory,
+                                 estimator_history=self.estimator_history)
+
+    def shapes(self) -> dict[str, tuple[int, ...]]:
+        """Name -> shape of every parameter the network has (what a weights file must hold)."""
+        shapes: dict[str, tuple[int, ...]] = {}
+
+        def linears(prefix: str, sizes: list[int]) -> None:
+            for i in range(len(sizes) - 1):  # mlp(): Linear at 0, 2, 4, ... with activations between
+                shapes[f"{prefix}.{2 * i}.weight"] = (sizes[i + 1], sizes[i])
+                shapes[f"{prefix}.{2 * i}.bias"] = (sizes[i + 1],)
+
+        est_in = estimator_input_dim(self.obs_dim, self.rnn_hidden_dim, self.estimator_memory, self.estimator_history)
+        linears("estimator", [est_in, *self.estimator_dims, VELOCITY_DIM])
+        h, x = self.rnn_hidden_dim, self.obs_dim + VELOCITY_DIM
+        shapes.update({"rnn.weight_ih_l0": (3 * h, x), "rnn.weight_hh_l0": (3 * h, h),
+                       "rnn.bias_ih_l0": (3 * h,), "rnn.bias_hh_l0": (3 * h,)})
+        linears("head", [h, *self.head_dims, ACTION_DIM])
+        return shapes
+
+    def num_parameters(self) -> int:
+        return sum(math.prod(s) for s in self.shapes().values())
+
+
+def student_from_weights(layout: StudentLayout, tensors: dict[str, torch.Tensor]) -> DeployableStudent:
+    """DeployableStudent of `layout` carrying `tensors` (names and shapes exactly as
+    `layout.shapes()`, float32, finite); a ValueError says what differs, without values."""
+    want = layout.shapes()
+    missing = [k for k in want if k not in tensors]
+    if missing:
+        raise ValueError(f"lacks tensor {missing[0]!r} of the layout ({len(missing)} missing)")
+    extra = [k for k in tensors if k not in want]
+    if extra:
+        raise ValueError(f"holds {len(extra)} tensor(s) the layout does not have, e.g. {str(extra[0])[:60]!r}")
+    for k, shape in want.items():
+        t = tensors[k]
+        if t.dtype != torch.float32:
+            raise ValueError(f"tensor {k!r} is {str(t.dtype)[:20]}, expected float32")
+        if tuple(t.shape) != shape:
+            raise ValueError(f"tensor {k!r} has shape {tuple(t.shape)[:4]}, the layout needs {shape}")
+        if not bool(torch.isfinite(t).all()):
+            raise ValueError(f"tensor {k!r} holds NaN/inf")
+    model = layout.build()
+    state = model.state_dict()  # the zero recurrent-state buffers stay as built
+    state.update({k: tensors[k] for k in want})
+    model.load_state_dict(state, strict=True)
+    model.eval()
+    for p in model.parameters():
+        p.requires_grad_(False)
+    return model

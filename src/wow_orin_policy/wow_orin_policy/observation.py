@@ -3,11 +3,12 @@ and deployment (single ROS messages), so the two cannot drift apart.
 
 Layout (38 values): body angular velocity (3) · projected gravity (3) · velocity command
 (3) · joint positions relative to the default pose (9) · joint velocities (9) · last action
-(9) · gait clock sin/cos (2). Scales follow unitree_rl_gym's G1 (see shared/notes).
+(9) · gait clock sin/cos (2). Scales follow unitree_rl_gym's G1.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -39,6 +40,23 @@ class ObservationConfig:
     noise_joint_pos: float = 0.01
     noise_joint_vel: float = 1.5
 
+    def __post_init__(self) -> None:
+        """Finite, positive scales and bounded noise (a bundle is untrusted input; messages
+        name the field, never echo the value)."""
+        scales = {"ang_vel_scale": self.ang_vel_scale, "joint_pos_scale": self.joint_pos_scale,
+                  "joint_vel_scale": self.joint_vel_scale, "gait_period_s": self.gait_period_s}
+        if not isinstance(self.command_scale, tuple) or len(self.command_scale) != 3:
+            raise ValueError("command_scale must hold 3 numbers (vx, vy, yaw_rate)")
+        scales.update({f"command_scale[{i}]": v for i, v in enumerate(self.command_scale)})
+        for name, v in scales.items():
+            lo, hi = (0.05, 10.0) if name == "gait_period_s" else (1e-6, 100.0)
+            if not _finite_number(v) or not lo <= v <= hi:
+                raise ValueError(f"{name} must be a number in [{lo:g}, {hi:g}]")
+        for name in ("noise_ang_vel", "noise_gravity", "noise_joint_pos", "noise_joint_vel"):
+            v = getattr(self, name)
+            if not _finite_number(v) or not 0.0 <= v <= 10.0:
+                raise ValueError(f"{name} must be a number in [0, 10]")
+
     @property
     def dim(self) -> int:
         return OBS_DIM
@@ -52,14 +70,23 @@ class ObservationConfig:
 
     @staticmethod
     def from_dict(d: dict) -> ObservationConfig:
+        """Validated (ValueError naming the field); `terms`, if given, must be this layout."""
         keys = set(ObservationConfig.__dataclass_fields__)
-        terms = [(t["name"], int(t["size"])) for t in d.get("terms", [])]
-        if terms and tuple(terms) != TERMS:
-            raise ValueError(f"observation terms {terms} differ from this software's layout {list(TERMS)}")
+        terms = d.get("terms", [])
+        want = [{"name": n, "size": s} for n, s in TERMS]
+        if terms and terms != want:
+            raise ValueError(f"observation terms differ from this software's layout {list(TERMS)}")
         cfg = {k: v for k, v in d.items() if k in keys}
         if "command_scale" in cfg:
-            cfg["command_scale"] = tuple(float(x) for x in cfg["command_scale"])
+            c = cfg["command_scale"]
+            if not isinstance(c, list | tuple) or len(c) != 3 or not all(_finite_number(x) for x in c):
+                raise ValueError("command_scale must be a list of 3 numbers")
+            cfg["command_scale"] = tuple(float(x) for x in c)
         return ObservationConfig(**cfg)
+
+
+def _finite_number(v) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
 
 
 def gravity_from_quat(quat: np.ndarray) -> np.ndarray:

@@ -291,7 +291,7 @@ class PolicyNode(Node):
     def _step(self, now: float) -> None:
         self.t_last = now
         if self.mode == Mode.DAMPING:
-            self.pub_cmd.publish(damping_request(self.names))
+            self._publish_damping()
             return
         fault = self._fault(now)
         if self.mode == Mode.WAITING:
@@ -303,7 +303,7 @@ class PolicyNode(Node):
             self._start_ramp(now)
         elif fault:
             self._damp(fault)
-            self.pub_cmd.publish(damping_request(self.names))
+            self._publish_damping()
             return
         if self.mode == Mode.RAMPING:
             T = self.p["ramp_time"]
@@ -331,7 +331,7 @@ class PolicyNode(Node):
         self.infer_ms = 1e3 * (time.perf_counter() - w0)
         if not np.isfinite(y).all():
             self._damp("NaN/inf in the student's output")
-            self.pub_cmd.publish(damping_request(self.names))
+            self._publish_damping()
             return
         action = np.clip(y[:ACTION_DIM], -b.action_clip, b.action_clip)
         self._publish_targets(b.targets(action))
@@ -340,6 +340,11 @@ class PolicyNode(Node):
         self.steps += 1
         if self.pub_obs is not None:
             self.pub_obs.publish(Float32MultiArray(data=o.tolist()))
+
+    def _publish_damping(self) -> None:
+        m = damping_request(self.names)
+        m.header.stamp = self.get_clock().now().to_msg()  # when the node decided to damp
+        self.pub_cmd.publish(m)
 
     def _publish_targets(self, q: np.ndarray) -> None:
         m = JointState()
