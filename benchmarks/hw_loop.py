@@ -16,12 +16,16 @@
    syscalls. By default the bus threads use the C exchange (`_a1_exchange.c`: the
    syscalls and CRC check of a bus's cycle in one call without the GIL);
    `--python-path` measures the pure-Python exchange instead.
-3. Like hw_node (parameter cpu_dma_latency_us, default 0), the benchmark holds a PM QoS
+3. `--node`: the installed hw_node at 200 Hz against a1_emulator (ptys): its control loop
+   period (the main thread paced on a steady deadline) from /diagnostics, then SIGINT:
+   how long until the process exits, and the last packets every motor received (must end
+   damping..., idle...).
+4. Like hw_node (parameter cpu_dma_latency_us, default 0), the benchmark holds a PM QoS
    wake-up latency bound while it measures (wow_orin_hw.realtime): every reply wakes the
    driver from poll(), and a wake from a halted CPU is most of its kernel time.
    `--cpu-dma-latency-us -1` measures without it.
 
-Usage: python benchmarks/hw_loop.py [--json] [--cycles N] [--cpu-dma-latency-us US]
+Usage: python benchmarks/hw_loop.py [--json] [--cycles N] [--cpu-dma-latency-us US] [--node [--node-s S]]
 """
 
 from __future__ import annotations
@@ -254,6 +258,104 @@ def bench_cycle(cycles: int, polling: str) -> dict[str, float]:
     }
 
 
+def bench_node(seconds: float, active: bool = True) -> dict[str, object]:
+    """hw_node's loop period over `seconds` (idle, or active on held commands), then the
+    SIGINT -> exit time and each motor's last packets."""
+    import re
+    import signal
+
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    from std_srvs.srv import Trigger
+
+    from wow_orin_description import load_robot
+
+    root = Path(__file__).resolve().parents[1]
+    exe = root / "install" / "wow_orin_hw" / "lib" / "wow_orin_hw"
+    tmp = Path(tempfile.mkdtemp(prefix="hw_node_bench_"))
+    host, state = tmp / "host.yaml", tmp / "state.json"
+    env = {**os.environ, "ROS_DOMAIN_ID": os.environ.get("ROS_DOMAIN_ID", "77"),
+           "ROS_AUTOMATIC_DISCOVERY_RANGE": os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")}
+    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+    emu = subprocess.Popen([str(exe / "a1_emulator"), "--frozen", "--write-bus-config", str(host),
+                            "--state-file", str(state)], env=env,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    node = None
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    client = rclpy.create_node("hw_loop_bench", context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(client)
+    try:
+        end = time.monotonic() + 60
+        while not host.exists():
+            if time.monotonic() > end or emu.poll() is not None:
+                raise RuntimeError("a1_emulator did not start")
+            time.sleep(0.05)
+        node = subprocess.Popen([str(exe / "hw_node"), "--ros-args", "-p", f"bus_config:={host}",
+                                 "-p", "rate_hz:=200.0", "-p", "watchdog_timeout_s:=0.5"], env=env,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        diag: dict[str, str] = {}
+        client.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diag.update(
+            {kv.key: kv.value for s in m.status if s.name == "wow_orin_hw: controller" for kv in s.values}), 10)
+        pub = client.create_publisher(JointState, "/joint_commands",
+                                      QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        robot = load_robot()
+        cmd = JointState(name=robot.joint_names, position=robot.default_pose())
+
+        def spin(t: float, publish: bool) -> None:
+            stop = time.monotonic() + t
+            while time.monotonic() < stop:
+                executor.spin_once(timeout_sec=0.02)
+                if publish:
+                    pub.publish(cmd)
+
+        end = time.monotonic() + 60
+        while "loop_period_mean_ms" not in diag and time.monotonic() < end:
+            spin(0.1, False)
+        if active:
+            for name in ("damping", "activate"):
+                cli = client.create_client(Trigger, f"/hw_node/{name}")
+                cli.wait_for_service(timeout_sec=30)
+                while True:
+                    spin(0.1, True)
+                    fut = cli.call_async(Trigger.Request())
+                    while not fut.done():
+                        spin(0.02, True)
+                    if fut.result().success:
+                        break
+        spin(seconds, active)
+        sample = dict(diag)
+        t0 = time.monotonic()
+        node.send_signal(signal.SIGINT)
+        _, err = node.communicate(timeout=30)
+        exit_s = time.monotonic() - t0
+        time.sleep(0.2)
+        motors = json.loads(state.read_text())["motors"]
+        letters = {k: "".join("I" if c["mode"] == 0 else "A" if c["kp"] > 0 else "D" if c["kd"] > 0 else "Z"
+                              for c in m["history"]) for k, m in motors.items()}
+        return {"rate_hz": 200.0, "mode": sample.get("mode"), "reason": sample.get("reason"), "seconds": seconds,
+                "loop_period_mean_ms": float(sample["loop_period_mean_ms"]),
+                "loop_period_max_ms": float(sample["loop_period_max_ms"]),
+                "cycle_wall_mean_ms": float(sample["cycle_wall_mean_ms"]),
+                "cycle_wall_max_ms": float(sample["cycle_wall_max_ms"]),
+                "sigint_to_exit_s": exit_s, "exit_code": node.returncode,
+                "traceback": "Traceback" in err,
+                "last_packets_damping_then_idle": all(re.search(r"D+I+$", v) for v in letters.values()),
+                "last_packets_bus0_0": letters.get("bus0/0", "")}
+    finally:
+        if node is not None and node.poll() is None:
+            node.kill()
+        emu.terminate()
+        emu.wait(timeout=10)
+        executor.shutdown()
+        client.destroy_node()
+        rclpy.shutdown(context=ctx)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object")
@@ -263,7 +365,15 @@ def main() -> int:
                     help="measure the pure-Python exchange instead of the C one")
     ap.add_argument("--cpu-dma-latency-us", type=int, default=0,
                     help="PM QoS bound held while measuring, as hw_node does (-1: none)")
+    ap.add_argument("--node", action="store_true",
+                    help="only the installed hw_node: loop period, SIGINT -> exit, last packets")
+    ap.add_argument("--node-s", type=float, default=5.0, help="seconds of hw_node loop to sample")
     args = ap.parse_args()
+    if args.node:
+        out = {"benchmark": "hw_loop", "node": bench_node(args.node_s),
+               "context": {"cpus": os.cpu_count(), "loadavg_1min": os.getloadavg()[0]}}
+        print(json.dumps(out) if args.json else json.dumps(out, indent=1))
+        return 0
     hold = CpuLatencyHold(args.cpu_dma_latency_us)
     if args.python_path:
         transport._c_exchange_buses = bus._c_encode = None
