@@ -58,7 +58,8 @@ def test_demo_without_bundle_is_one_clear_error(tmp_path) -> None:
 
 BAD_NUMBERS = [["--speed", "nan"], ["--speed", "inf"], ["--speed", "99"], ["--yaw-rate", "nan"],
                ["--yaw-rate", "-1e9"], ["--duration", "0"], ["--duration", "-1"], ["--duration", "nan"],
-               ["--domain-id", "-1"], ["--domain-id", "300"], ["--speed", "fast"]]
+               ["--domain-id", "-1"], ["--domain-id", "300"], ["--speed", "fast"], ["--plot", "."],
+               ["--plot", "v.xyz"], ["--video", "."]]
 
 
 def test_demo_bad_numbers_one_line_exit_2(tmp_path) -> None:
@@ -66,7 +67,7 @@ def test_demo_bad_numbers_one_line_exit_2(tmp_path) -> None:
         r = subprocess.run([str(DEMO), *args], capture_output=True, text=True, timeout=60, cwd=tmp_path)
         lines = r.stderr.strip().splitlines()
         assert r.returncode == 2 and len(lines) == 1, (args, r.stderr)
-        assert lines[0].startswith(f"wow-orin-demo: error: argument {args[0]}"), (args, r.stderr)
+        assert lines[0].startswith("wow-orin-demo: error: ") and args[0] in lines[0], (args, r.stderr)
         assert list(tmp_path.iterdir()) == []
 
 

@@ -355,7 +355,13 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--video", help="MP4 path (sim_node record_video)")
     ap.add_argument("--domain-id", type=number(int, 0, 232),
                     help="ROS_DOMAIN_ID (default: one of this process's own)")
-    return ap.parse_args(argv)
+    a = ap.parse_args(argv)
+    # Output paths are checked now, not after a run of many seconds.
+    if Path(a.plot).is_dir() or Path(a.plot).suffix.lower() not in (".png", ".pdf", ".svg"):
+        ap.error(f"--plot must be a .png, .pdf or .svg file name, got {a.plot[:100]!r}")
+    if a.video and (Path(a.video).is_dir() or Path(a.video).suffix.lower() != ".mp4"):
+        ap.error(f"--video must be an .mp4 file name, got {a.video[:100]!r}")
+    return a
 
 
 def main(argv: list[str] | None = None) -> int:
