@@ -16,6 +16,7 @@
   <!-- pip: torch -->
   <!-- pip: rsl-rl-lib -->
   <!-- pip: tensordict -->
+  <!-- pip: ray -->
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

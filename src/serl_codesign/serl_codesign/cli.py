@@ -49,6 +49,14 @@ def _evolve(a: argparse.Namespace) -> int:
     from serl_codesign.evolve import evolve
     from serl_codesign.presets import get_preset
 
+    if a.seeds is not None:  # one Ray job per seed, OUT/seed<k>/
+        from serl_codesign.jobs import run_jobs
+        from serl_codesign.replication import evolve_jobs
+
+        jobs = evolve_jobs(a.task, a.preset, a.seeds, Path(a.out), a.evolutions, a.pushes, a.cpus_per_job)
+        run_jobs(jobs, address=a.ray_address)
+        print(json.dumps({j.name: json.loads(j.result.read_text())["history_fit"] for j in jobs}))
+        return 0
     preset = get_preset(a.preset)
     if a.evolutions is not None:
         preset = dataclasses.replace(preset, num_evolutions=a.evolutions)
@@ -57,10 +65,29 @@ def _evolve(a: argparse.Namespace) -> int:
     return 0
 
 
+def _seeds(text: str) -> list[int]:
+    """Comma-separated distinct seeds."""
+    try:
+        seeds = [SEED(x) for x in text.split(",")]
+    except argparse.ArgumentTypeError:
+        seeds = []
+    if not seeds or len(set(seeds)) != len(seeds):
+        raise argparse.ArgumentTypeError(f"must be distinct comma-separated seeds, got {short(text)}")
+    return seeds
+
+
 def _sweep(a: argparse.Namespace) -> int:
+    if a.retrain:  # one Ray job per design: a fresh policy on it alone
+        from serl_codesign.retrain_sweep import retrain_sweep
+
+        out = retrain_sweep(Path(a.run), grid_step=a.grid, iterations=a.iterations, envs=a.envs,
+                            episode_s=a.episode_s, address=a.ray_address, cpus_per_job=a.cpus_per_job,
+                            out=Path(a.out) if a.out else None)
+        print(json.dumps({k: out.get(k) for k in ("spearman", "spearman_interval", "budget_env_steps")}))
+        return 0
     from serl_codesign.sweep import sweep
 
-    print(json.dumps(sweep(Path(a.run), retrain=a.retrain, replicas=a.replicas, pushes=a.pushes,
+    print(json.dumps(sweep(Path(a.run), replicas=a.replicas, pushes=a.pushes,
                            episode_s=a.episode_s, accounting=a.accounting, name=a.name)["grid_optimum"]))
     return 0
 
@@ -95,10 +122,8 @@ def _finetune(a: argparse.Namespace) -> int:
 def _replicate(a: argparse.Namespace) -> int:
     from serl_codesign.replication import replicate
 
-    seeds = [int(x) for x in a.seeds.split(",") if x.strip()]
-    if not seeds or len(set(seeds)) != len(seeds) or min(seeds) < 0:
-        raise ValueError(f"--seeds must be distinct non-negative integers, got {a.seeds[:40]!r}")
-    print(json.dumps(replicate(a.task, a.preset, seeds, Path(a.out))["spread_m"]))
+    summary = replicate(a.task, a.preset, a.seeds, Path(a.out), address=a.ray_address, cpus_per_job=a.cpus_per_job)
+    print(json.dumps(summary["spread_m"]))
     return 0
 
 
@@ -107,6 +132,13 @@ def _bundle(a: argparse.Namespace) -> int:
 
     print(json.dumps(make_bundle(Path(a.run), Path(a.out))))
     return 0
+
+
+def _ray_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--ray-address", default=None,
+                   help="a Ray cluster (ray start --head); default: a local Ray on this machine's cores")
+    p.add_argument("--cpus-per-job", type=number(float, 0.1, 256), default=1.0,
+                   help="CPUs Ray reserves for each job (torch threads follow)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -122,6 +154,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--task", choices=tasks, default="locomotion", help="what the robots learn")
     e.add_argument("--preset", choices=presets, default="cpu", help="population, robots and PPO budget")
     e.add_argument("--seed", type=SEED, default=0, help="seed of the GA, PPO and every random stream")
+    e.add_argument("--seeds", type=_seeds, default=None,
+                   help="several seeds, one Ray job each, into OUT/seed<k>/ (instead of --seed)")
     e.add_argument("--out", required=True, help="run directory (history, teacher, best_design.json)")
     e.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.pt")
     e.add_argument("--pushes", choices=("shared", "per_replica"), default="shared",
@@ -129,10 +163,18 @@ def build_parser() -> argparse.ArgumentParser:
                         "individual gets push k (both fair between individuals)")
     e.add_argument("--evolutions", type=number(int, 1, 10_000), default=None,
                    help="override the preset's number of evolution iterations")
+    _ray_options(e)
     e.set_defaults(func=_evolve)
     s = sub.add_parser("sweep", help="teacher reward over the whole design grid")
     s.add_argument("--run", required=True, help="a finished `serl evolve` run directory")
-    s.add_argument("--retrain", action="store_true", help="fresh policy per design, coarse grid")
+    s.add_argument("--retrain", action="store_true",
+                   help="a fresh policy trained on each design alone (one Ray job per design, coarse grid)")
+    s.add_argument("--grid", type=number(float, 0.01, 0.2), default=0.05, help="--retrain: grid step, m")
+    s.add_argument("--iterations", type=number(int, 1, 100_000), default=None,
+                   help="--retrain: PPO iterations per design (default: the preset's warm-up iterations)")
+    s.add_argument("--envs", type=number(int, 1, 4096), default=64, help="--retrain: robots per design")
+    s.add_argument("--out", default=None, help="--retrain: also write the comparison here (default RUN/retrain.json)")
+    _ray_options(s)
     s.add_argument("--replicas", type=number(int, 1, 4096), default=16,
                    help="robots (episodes) per design cell; more = less noise on a flat surface")
     s.add_argument("--pushes", choices=("per_replica", "shared"), default="per_replica",
@@ -178,8 +220,9 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("replicate", help="evolve + sweep + evaluate over several seeds; OUT/replication.json")
     r.add_argument("--task", choices=tasks, default="locomotion", help="what the robots learn")
     r.add_argument("--preset", choices=presets, default="cpu", help="population, robots and PPO budget")
-    r.add_argument("--seeds", default="0,1,2", help="comma-separated seeds")
+    r.add_argument("--seeds", type=_seeds, default="0,1,2", help="comma-separated seeds")
     r.add_argument("--out", required=True, help="OUT/seed<k>/ per run; a rerun skips finished steps")
+    _ray_options(r)
     r.set_defaults(func=_replicate)
     b = sub.add_parser("bundle", help="write the design bundle (docs/bundle.md) for the runtime nodes")
     b.add_argument("--run", required=True, help="the run (its distilled/fine-tuned student and design)")

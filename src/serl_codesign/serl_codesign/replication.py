@@ -11,6 +11,8 @@ import json
 from collections.abc import Sequence
 from pathlib import Path
 
+from serl_codesign.jobs import Job, run_jobs
+
 ANSWERS = ("paper_rule", "history_fit")
 
 
@@ -18,24 +20,46 @@ def seed_dir(out: Path, seed: int) -> Path:
     return out / f"seed{seed}"
 
 
-def run_seed(task: str, preset_name: str, seed: int, out: Path, sweep_args: dict | None = None,
-             evaluate_args: dict | None = None) -> Path:
+def evolve_seed(task: str, preset_name: str, seed: int, out: str, evolutions: int | None = None,
+                pushes: str = "per_replica") -> dict:
+    """One seed's `serl evolve` into OUT/seed<k>/, resuming its checkpoint if one exists."""
+    import dataclasses
+
+    from serl_codesign.evolve import evolve
+    from serl_codesign.presets import get_preset
+
+    preset = get_preset(preset_name)
+    if evolutions is not None:
+        preset = dataclasses.replace(preset, num_evolutions=evolutions)
+    run = seed_dir(Path(out), seed)
+    return evolve(task, preset, seed, run, resume=(run / "checkpoint.pt").exists(), pushes=pushes)
+
+
+def evolve_jobs(task: str, preset_name: str, seeds: Sequence[int], out: Path, evolutions: int | None = None,
+                pushes: str = "per_replica", cpus_per_job: float = 1.0) -> list[Job]:
+    """One Ray job per seed; its result is the run's best_design.json."""
+    return [Job(name=f"{task}/seed{s}", func="serl_codesign.replication:evolve_seed",
+                kwargs={"task": task, "preset_name": preset_name, "seed": s, "out": str(out),
+                        "evolutions": evolutions, "pushes": pushes},
+                result=seed_dir(out, s) / "best_design.json", num_cpus=cpus_per_job, memory_gb=3.0)
+            for s in seeds]
+
+
+def run_seed(task: str, preset_name: str, seed: int, out: str, sweep_args: dict | None = None,
+             evaluate_args: dict | None = None) -> str:
     """evolve -> sweep -> evaluate for one seed, each only if its output is missing
     (`sweep_args` / `evaluate_args`: keyword overrides, e.g. a short horizon in tests)."""
     from serl_codesign.evaluate import evaluate
-    from serl_codesign.evolve import evolve
-    from serl_codesign.presets import get_preset
     from serl_codesign.sweep import sweep
 
-    run = seed_dir(out, seed)
+    run = seed_dir(Path(out), seed)
     if not (run / "best_design.json").exists():
-        resume = (run / "checkpoint.pt").exists()
-        evolve(task, get_preset(preset_name), seed, run, resume=resume, pushes="per_replica")
+        evolve_seed(task, preset_name, seed, out)
     if not (run / "sweep.json").exists():
         sweep(run, **(sweep_args or {}))
     if not (run / "metrics.json").exists():
         evaluate(run, **(evaluate_args or {}))
-    return run
+    return str(run)
 
 
 def _pair(d: dict) -> list[float]:
@@ -72,11 +96,20 @@ def summarize(out: Path, seeds: Sequence[int]) -> dict:
 
 
 def replicate(task: str, preset_name: str, seeds: Sequence[int], out: Path, sweep_args: dict | None = None,
-              evaluate_args: dict | None = None) -> dict:
-    """Run (or resume) every seed, then write OUT/replication.json."""
+              evaluate_args: dict | None = None, address: str | None = None, ray: bool = False,
+              cpus_per_job: float = 1.0) -> dict:
+    """Run (or resume) every seed, then write OUT/replication.json. With `address` (or
+    `ray`) each seed is one Ray job; otherwise they run here one after another."""
     out.mkdir(parents=True, exist_ok=True)
-    for seed in seeds:
-        run_seed(task, preset_name, seed, out, sweep_args, evaluate_args)
+    if address or ray:
+        jobs = [Job(name=f"{task}/seed{s}", func="serl_codesign.replication:run_seed",
+                    kwargs={"task": task, "preset_name": preset_name, "seed": s, "out": str(out),
+                            "sweep_args": sweep_args, "evaluate_args": evaluate_args},
+                    result=seed_dir(out, s) / "metrics.json", num_cpus=cpus_per_job, memory_gb=4.0) for s in seeds]
+        run_jobs(jobs, address=address)
+    else:
+        for seed in seeds:
+            run_seed(task, preset_name, seed, str(out), sweep_args, evaluate_args)
     summary = {"task": task, "preset": preset_name, **summarize(out, seeds)}
     (out / "replication.json").write_text(json.dumps(summary, indent=2))
     return summary

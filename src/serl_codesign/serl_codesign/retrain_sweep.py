@@ -1,0 +1,123 @@
+"""The independent per-design check: a fresh PPO policy trained on each design alone, then
+the same rollout as the shared-teacher sweep. Does one morphology-conditioned teacher rank
+designs as independent training would? (Spearman rank correlation of the two sweeps.)
+
+Each design is one Ray job (serl_codesign.jobs) writing RUN/sweep_retrain/<thigh>_<shin>.json;
+a rerun skips finished designs."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+
+def design_grid(step: float) -> np.ndarray:
+    """The design space of robot.yaml on a grid of `step` metres (both ends included)."""
+    from wow_orin_description import load_robot
+
+    space = load_robot().design_space
+    n = int(round((space.max_m - space.min_m) / step))
+    if n < 1 or abs(space.min_m + n * step - space.max_m) > 1e-9:
+        raise ValueError(f"--grid {step:g} m must divide the design space {space.min_m:g}-{space.max_m:g} m")
+    return np.round(space.min_m + step * np.arange(n + 1), 4)
+
+
+def retrain_design(run: str, thigh: float, shin: float, iterations: int, out: str, envs: int = 64,
+                   episode_s: float = 10.0, seed: int = 777) -> dict:
+    """Train a fresh policy on (thigh, shin) alone for `iterations` PPO iterations (the run's
+    PPO settings, task and preset), roll it out like the sweep, write `out`."""
+    import torch
+
+    from serl_codesign.evaluate import rollout
+    from serl_codesign.sweep import load_teacher_cfg
+    from serl_codesign.training import make_env, make_runner, preset_of
+
+    run_dir = Path(run)
+    preset, task, _ = preset_of(run_dir)
+    env = make_env(preset, task, np.array([[thigh, shin]]), seed=seed, envs_per_individual=envs,
+                   pushes="per_replica")
+    torch.manual_seed(seed)
+    runner = make_runner(env, load_teacher_cfg(run_dir), log_dir=None)
+    with open("/dev/null", "w") as devnull:
+        runner.learn_quietly(iterations, devnull)
+    st = rollout(env, runner.get_inference_policy(), int(round(episode_s / env.dt)))
+    result = {"thigh_m": thigh, "shin_m": shin, "iterations": iterations,
+              "env_steps": iterations * env.num_envs * preset.steps_per_env,
+              "fitness": float(st.reward_with_resets.mean()), "episode": float(st.reward.mean()),
+              "fall_rate": float(st.fell.mean())}
+    tmp = Path(out).with_suffix(".tmp")
+    tmp.write_text(json.dumps(result))
+    tmp.replace(out)  # whole or absent: a killed job leaves no half result to skip over
+    return result
+
+
+def spearman(a: np.ndarray, b: np.ndarray) -> float:
+    """Rank correlation (average ranks for ties)."""
+    def ranks(x: np.ndarray) -> np.ndarray:
+        order = np.argsort(x, kind="stable")
+        r = np.empty(len(x))
+        r[order] = np.arange(len(x))
+        for v in np.unique(x):  # ties share their mean rank
+            r[x == v] = r[x == v].mean()
+        return r
+
+    ra, rb = ranks(np.asarray(a, float)), ranks(np.asarray(b, float))
+    if ra.std() == 0 or rb.std() == 0:
+        return float("nan")
+    return float(np.corrcoef(ra, rb)[0, 1])
+
+
+def spearman_interval(a: np.ndarray, b: np.ndarray, n_boot: int = 2000, seed: int = 0) -> list[float]:
+    """5-95 % bootstrap interval of the rank correlation, resampling designs."""
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, len(a), size=(n_boot, len(a)))
+    vals = np.array([spearman(a[i], b[i]) for i in idx])
+    vals = vals[np.isfinite(vals)]
+    return [float(np.quantile(vals, 0.05)), float(np.quantile(vals, 0.95))] if len(vals) else [float("nan")] * 2
+
+
+def retrain_sweep(run_dir: Path, grid_step: float = 0.05, iterations: int | None = None, envs: int = 64,
+                  episode_s: float = 10.0, seed: int = 777, address: str | None = None,
+                  num_cpus: int | None = None, cpus_per_job: float = 1.0, out: Path | None = None) -> dict:
+    """Every design of the grid retrained as its own Ray job, then compared with the run's
+    shared-teacher fitness sweep (RUN/sweep.json) on the same designs. Writes
+    RUN/sweep_retrain.json and `out` (default RUN/retrain.json)."""
+    from serl_codesign.jobs import Job, run_jobs
+    from serl_codesign.training import preset_of
+
+    run_dir = Path(run_dir)
+    preset, _, _ = preset_of(run_dir)
+    iterations = preset.warmup_iterations if iterations is None else iterations
+    if iterations < 1 or envs < 1 or not episode_s > 0:
+        raise ValueError("--iterations and --envs must be >= 1 and --episode-s > 0")
+    values = design_grid(grid_step)
+    designs = [(float(t), float(s)) for t in values for s in values]
+    folder = run_dir / "sweep_retrain"
+    folder.mkdir(exist_ok=True)
+    jobs = [Job(name=f"{t:.2f}_{s:.2f}", func="serl_codesign.retrain_sweep:retrain_design",
+                kwargs={"run": str(run_dir), "thigh": t, "shin": s, "iterations": iterations, "envs": envs,
+                        "episode_s": episode_s, "seed": seed, "out": str(folder / f"{t:.2f}_{s:.2f}.json")},
+                result=folder / f"{t:.2f}_{s:.2f}.json", num_cpus=cpus_per_job, memory_gb=2.0) for t, s in designs]
+    run_jobs(jobs, address=address, num_cpus=num_cpus)
+    per = [json.loads(j.result.read_text()) for j in jobs]
+    reward = np.array([p["fitness"] for p in per])
+    summary = {"designs": [list(d) for d in designs], "reward": reward.round(5).tolist(),
+               "fall_rate": [p["fall_rate"] for p in per], "budget_env_steps": per[0]["env_steps"],
+               "iterations": iterations, "envs_per_design": envs, "episode_s": episode_s}
+    shared_path = run_dir / "sweep.json"
+    if shared_path.exists():
+        shared = json.loads(shared_path.read_text())
+        grid = np.asarray(shared["reward"])
+        axis = np.round(np.asarray(shared["thigh_m"]), 4)
+        ix = {float(v): i for i, v in enumerate(axis)}
+        shared_reward = np.array([grid[ix[round(t, 4)], ix[round(s, 4)]] for t, s in designs])
+        summary.update({"shared_teacher_reward": shared_reward.round(5).tolist(),
+                        "spearman": spearman(reward, shared_reward),
+                        "spearman_interval": spearman_interval(reward, shared_reward)})
+    (run_dir / "sweep_retrain.json").write_text(json.dumps(summary, indent=1))
+    out = out or run_dir / "retrain.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(summary, indent=1))
+    return summary
