@@ -5,7 +5,8 @@ randomly initialised student of the default size) as the policy node runs it, th
 own DeployableStudent built from policy.yaml's layout with student.safetensors' weights; one
 thread, `--steps` calls under torch.no_grad() after a warm-up; median and p99 in ms (target
 < 1 ms median). Also the time load_bundle takes, and the time it takes to refuse hostile
-policy.yaml files (a YAML alias bomb, 100 000-deep nesting; target < 1000 ms each).
+policy.yaml files (a YAML alias bomb; nesting and many keys up to the file-size cap;
+target < 1000 ms each).
 Memory: the installed policy_node started as a subprocess with that bundle; its resident set
 size (psutil) once it runs (target < 500 MB, to fit beside everything else on an 8 GB Jetson).
 
@@ -71,11 +72,13 @@ def hostile_ms(bundle: Path, tmp: Path) -> dict:
     """Milliseconds until load_bundle refuses each hostile policy.yaml (a copy of `bundle`)."""
     import shutil
 
-    from wow_orin_policy.bundle import BundleError, load_bundle
+    from wow_orin_policy.bundle import MAX_POLICY_BYTES, BundleError, load_bundle
 
     bomb = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
         f"{chr(98 + i)}: &{chr(98 + i)} [" + ", ".join([f"*{chr(97 + i)}"] * 9) + "]\n" for i in range(8))
-    cases = {"alias_bomb": bomb + "joint_names: *i\n", "deep_nesting": "x: " + "[" * 100_000 + "]" * 100_000}
+    keys = "".join(f"k{i}: 1\n" for i in range(MAX_POLICY_BYTES // 8))[:MAX_POLICY_BYTES]
+    cases = {"alias_bomb": bomb + "joint_names: *i\n", "deep_nesting": "x: " + "[" * (MAX_POLICY_BYTES - 3),
+             "many_keys": keys[:keys.rindex("\n") + 1], "over_the_cap": "x: " + "[" * 10_000_000}
     out = {}
     for name, text in cases.items():
         b = tmp / f"hostile_{name}"

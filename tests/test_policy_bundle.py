@@ -227,11 +227,12 @@ def test_oversized_weights_file_is_refused_before_reading(bundle_copy) -> None:
 BOMBS = {
     "alias_bomb": ("policy.yaml", ALIAS_BOMB, "aliases"),
     "alias_in_a_field": ("policy.yaml", None, "aliases"),  # filled in below: the real file + *alias
-    "deep_yaml_flow": ("policy.yaml", "x: " + "[" * 100_000 + "]" * 100_000 + "\n", "nested deeper"),
-    "deep_yaml_block": ("policy.yaml", "".join("  " * i + f"k{i}:\n" for i in range(500)), "nested deeper"),
-    "huge_int_yaml": ("policy.yaml", "format_version: " + "9" * 100_000 + "\n", "not valid YAML"),
+    "deep_yaml_flow": ("policy.yaml", "x: " + "[" * 5000 + "]" * 5000 + "\n", "nested deeper"),
+    "deep_yaml_block": ("policy.yaml", "".join("  " * i + f"k{i}:\n" for i in range(100)), "nested deeper"),
+    "huge_int_yaml": ("policy.yaml", "format_version: " + "9" * 10_000 + "\n", "not valid YAML"),
     "not_utf8": ("policy.yaml", b"\xff\xfe" * 100, "not UTF-8"),
-    "oversized_yaml": ("policy.yaml", "# pad\n" * 400_000, "bytes, more than"),
+    "oversized_yaml": ("policy.yaml", "k: 1\n" * 400_000, "bytes, more than"),
+    "many_keys_at_the_cap": ("policy.yaml", "".join(f"k{i}: 1\n" for i in range(1800)), "format_version"),
     "deep_json": ("design.json", "[" * 200_000 + "]" * 200_000, "not valid JSON"),
     "huge_int_json": ("design.json", '{"thigh_m": ' + "9" * 100_000 + "}", "not valid JSON"),
     "json_list": ("design.json", "[1, 2, 3]", "JSON object"),
@@ -273,11 +274,11 @@ def test_parser_bombs_fail_fast_with_bounded_memory(bundle_copy, case) -> None:
 
 # -- untrusted values are never formatted whole ---------------------------------------------------
 @pytest.mark.parametrize("field,value", [
-    ("joint_names", ["x" * 50_000] * 9),
-    ("default_pose", "p" * 500_000),
-    ("commands", {"vx": ["a" * 500_000, 1]}),
-    ("estimator", {"type": "k" * 500_000}),
-    ("student", {"file": "s" * 500_000}),
+    ("joint_names", ["x" * 1_500] * 9),
+    ("default_pose", "p" * 12_000),
+    ("commands", {"vx": ["a" * 12_000, 1]}),
+    ("estimator", {"type": "k" * 12_000}),
+    ("student", {"file": "s" * 12_000}),
 ])
 def test_huge_values_are_abbreviated_in_the_message(bundle_copy, field, value) -> None:
     _edit_yaml(bundle_copy / "policy.yaml", lambda d: d.update({field: value}))

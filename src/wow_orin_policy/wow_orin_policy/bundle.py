@@ -79,7 +79,10 @@ DEFAULT_ESTIMATOR = {
     "initial_std": 0.5,  # m/s
 }
 POSE_TOLERANCE = 1e-6  # default_pose must be the description's standing pose for the design
-MAX_TEXT_BYTES = 1 << 20  # design.json, policy.yaml, robot.xml, robot.urdf (each is a few kB)
+MAX_TEXT_BYTES = 1 << 20  # design.json, robot.xml, robot.urdf (each is a few kB; C parsers)
+# policy.yaml is ~3 kB; pure-Python YAML parses ~10 kB per 0.1 s on a loaded core, so a
+# small cap keeps the worst file well under a second.
+MAX_POLICY_BYTES = 16 << 10
 MAX_YAML_DEPTH = 16  # policy.yaml nests 3 levels deep
 MAX_HEADER_BYTES = 1 << 16  # safetensors JSON header beyond the tensors themselves
 # Physically plausible ranges for the Wow Orin (10.5 kg, A1 motors). kp/kd stay well inside
@@ -294,10 +297,10 @@ def _read_bytes(root: Path, file: str, cap: int, what: str) -> bytes:
         raise _err(root, file, None, f"cannot be read ({e.strerror or type(e).__name__})") from None
 
 
-def _read_text(root: Path, file: str) -> str:
+def _read_text(root: Path, file: str, cap: int = MAX_TEXT_BYTES) -> str:
     """A bundle text file, size-capped (a few kB is normal)."""
     try:
-        return _read_bytes(root, file, MAX_TEXT_BYTES, "a bundle text file may have").decode("utf-8")
+        return _read_bytes(root, file, cap, "a bundle file of this kind may have").decode("utf-8")
     except UnicodeDecodeError:
         raise _err(root, file, None, "not UTF-8 text") from None
 
@@ -405,7 +408,7 @@ def _yaml_error(e: Exception) -> str:
 
 
 def _read_policy(root: Path, thigh: float, shin: float) -> dict:
-    text = _read_text(root, POLICY_FILE)
+    text = _read_text(root, POLICY_FILE, MAX_POLICY_BYTES)
     try:
         p = yaml.load(text, Loader=_BundleYamlLoader)  # noqa: S506 - a SafeLoader subclass
     except (yaml.YAMLError, ValueError, RecursionError) as e:  # ValueError: a 5000-digit int
