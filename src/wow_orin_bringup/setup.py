@@ -22,6 +22,7 @@ setup(
             "replay = wow_orin_bringup.entry:replay",
             "info = wow_orin_bringup.entry:info",
             "wow-orin-demo = wow_orin_bringup.entry:demo",
+            "wow-orin-play = wow_orin_bringup.play:main",
         ],
     },
 )

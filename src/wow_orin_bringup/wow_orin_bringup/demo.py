@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import signal
 import subprocess
@@ -34,13 +33,12 @@ from pathlib import Path
 
 import numpy as np
 
+from wow_orin_description.falls import FALL
 from wow_orin_runtime.argtypes import ArgumentParser, number
 from wow_orin_runtime.lifecycle import run_node, stop_event
 
 DEFAULT_BUNDLE = Path("bundles") / "wow_orin_serl"
 REPO_ROOT = Path(__file__).resolve().parents[3]  # src/wow_orin_bringup/wow_orin_bringup/demo.py
-FALL_HEIGHT_RATIO = 0.6
-FALL_TILT_RAD = math.acos(0.6)
 G = 9.81
 
 
@@ -177,7 +175,7 @@ def metrics(rec, mass: float, settle_s: float) -> dict:
     cmd_vx = np.interp(t, cmd[:, 0], cmd[:, 1])
     step = np.linalg.norm(np.diff(od[:, 1:3], axis=0), axis=1)
     h0 = od[0, 3]
-    fallen = (od[:, 3] < FALL_HEIGHT_RATIO * h0) | (od[:, 4] > -math.cos(FALL_TILT_RAD))
+    fallen = FALL.fallen(od[:, 3], h0, od[:, 4])  # od[:, 4]: projected gravity z
     falls = int(np.sum(fallen[1:] & ~fallen[:-1]) + fallen[0])
     up = ~np.maximum.accumulate(fallen)  # before the first fall
     m = (t >= settle_s) & up

@@ -4,20 +4,10 @@ never an rclpy traceback, and never the untrusted value printed whole."""
 from __future__ import annotations
 
 import math
-import reprlib
 from typing import Any
 
+from wow_orin_runtime.argtypes import short
 from wow_orin_runtime.lifecycle import ParameterError
-
-_SHORT = reprlib.Repr()
-_SHORT.maxstring = 60
-_SHORT.maxother = 60
-_SHORT.maxlist = 8
-
-
-def short(value: Any) -> str:
-    """A bounded repr of an untrusted value, for error messages."""
-    return _SHORT.repr(value)
 
 
 def _number(name: str, v: Any) -> float:

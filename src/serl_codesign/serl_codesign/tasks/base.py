@@ -7,6 +7,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from wow_orin_description.falls import FALL
+
 
 @dataclass(frozen=True)
 class CommandConfig:
@@ -32,8 +34,8 @@ class TaskConfig:
     tracking_sigma: float = 0.25
     swing_height_m: float = 0.06
     stance_fraction: float = 0.55
-    termination_height_ratio: float = 0.6  # of the design's standing base height
-    termination_gravity_z: float = -0.6  # projected gravity z above this = fallen
+    termination_height_ratio: float = FALL.height_ratio  # of the design's standing base height
+    termination_gravity_z: float = FALL.gravity_z  # projected gravity z above this = fallen
     only_positive_rewards: bool = True
     # Reward weights; a term with weight 0 is not computed. Multiplied by the control dt.
     weights: dict[str, float] = field(default_factory=dict)
