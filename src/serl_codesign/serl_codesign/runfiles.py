@@ -21,6 +21,13 @@ import numpy as np
 import torch
 
 MAX_JSON_BYTES = 64 << 20
+# rsl_rl imports and calls whatever a config's class_name names (and resolves other dotted
+# strings, e.g. a symmetry function): a config from a file may name only these, and every
+# other string in it must be a plain word (elu, mse, policy, ...).
+ALLOWED_CLASS_NAMES = frozenset({
+    "PPO", "MLPModel", "RNNModel", "GaussianDistribution", "serl_codesign.teacher:TeacherModel",
+    "serl_codesign.student:StudentModel", "serl_codesign.distill:EstimatorDistillation"})
+PLAIN_WORD = re.compile(r"[A-Za-z0-9_\-]{0,64}")
 # Written by `serl evolve` before checkpoints held lists only: its population as an ndarray.
 # These rebuild a numeric array and nothing else (an object array's items would still pass
 # the weights-only unpickler).
@@ -78,6 +85,32 @@ def load_checkpoint(path: str | Path, what: str, keys: tuple[str, ...] = (), num
     return ck
 
 
+def check_config(cfg: Any, path: Path, what: str, where: str = "") -> None:
+    """A training config from a file names no code: class_name in ALLOWED_CLASS_NAMES, every
+    other string a plain word, nesting bounded."""
+    if len(where) > 200:
+        raise RunFileError(f"{path}: {what}: nested too deep")
+    if isinstance(cfg, dict):
+        for k, v in cfg.items():
+            if not isinstance(k, str) or not PLAIN_WORD.fullmatch(k):
+                raise RunFileError(f"{path}: {what}: key {_show(k)} at {where or 'top'} is not a plain name")
+            if k == "class_name":
+                if v not in ALLOWED_CLASS_NAMES:
+                    raise RunFileError(f"{path}: {what}: {where}.class_name {_show(v)} is not one of this "
+                                       f"project's classes (rsl_rl would import and call it)")
+            else:
+                check_config(v, path, what, f"{where}.{k}")
+    elif isinstance(cfg, list):
+        for v in cfg:
+            check_config(v, path, what, where + "[]")
+    elif isinstance(cfg, str):
+        if not PLAIN_WORD.fullmatch(cfg):
+            raise RunFileError(f"{path}: {what}: {where} = {_show(cfg)} is not a plain word (a dotted or "
+                               f"module:name string would be resolved to code)")
+    elif cfg is not None and not isinstance(cfg, bool | int | float):
+        raise RunFileError(f"{path}: {what}: {where} holds a {type(cfg).__name__}")
+
+
 def _is_state_dict(d: Any) -> bool:
     return isinstance(d, dict) and all(isinstance(k, str) and isinstance(v, torch.Tensor) for k, v in d.items())
 
@@ -98,6 +131,7 @@ def student_checkpoint(path: str | Path) -> dict:
     cfg = ck["cfg"]
     if not (isinstance(cfg, dict) and isinstance(cfg.get("student"), dict)):
         raise RunFileError(f"{path}: student checkpoint: 'cfg' must be the distillation config (with 'student')")
+    check_config(cfg, path, "student checkpoint cfg")
     st = cfg["student"]
     if not isinstance(st.get("estimator_memory", False), bool):
         raise RunFileError(f"{path}: student checkpoint: cfg.student.estimator_memory must be true or false")
@@ -166,6 +200,7 @@ def read_run_config(run_dir: str | Path) -> dict:
     for k, t in (("task", str), ("preset", str), ("seed", int), ("train_cfg", dict)):
         if not isinstance(rc.get(k), t) or isinstance(rc.get(k), bool):
             raise RunFileError(f"{path}: run config: {k!r} must be a {t.__name__}, got {_show(rc.get(k))}")
+    check_config(rc["train_cfg"], path, "run config train_cfg")
     return rc
 
 

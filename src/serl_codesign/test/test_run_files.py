@@ -7,6 +7,7 @@ written or overwritten. The files are copies of a committed run (results/locomot
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import shutil
 import subprocess
@@ -192,3 +193,23 @@ def test_installed_serl_refuses_a_payload_with_exit_2(run, tmp_path) -> None:
     assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr[-3000:]
     assert len(r.stderr.strip().splitlines()) == 1 and "not a plain checkpoint" in r.stderr, r.stderr[-3000:]
     assert not marker.exists() and _snapshot(run) == before
+
+
+def test_configs_that_name_code_are_refused(run, tmp_path, capsys) -> None:
+    """rsl_rl imports and calls a config's class_name: from a file only this project's classes
+    are accepted (importing `this` would print the Zen of Python), and no other string may be
+    a dotted or module:name path."""
+    rc_path = run / "run_config.json"
+    rc = json.loads(rc_path.read_text())
+    rc["train_cfg"]["algorithm"]["class_name"] = "this:s"
+    rc_path.write_text(json.dumps(rc))
+    for argv in (("evaluate", "--run", str(run)), ("sweep", "--run", str(run))):
+        line = _refused(run, capsys, *argv, words=("run_config.json", "class_name", "this:s"))
+        assert "Zen" not in line
+    shutil.copyfile(SOURCE_RUN / "run_config.json", rc_path)
+    student = run / "distill" / "student.pt"
+    ck = torch.load(student, weights_only=True)
+    ck["cfg"]["algorithm"]["symmetry_cfg"] = {"data_augmentation_func": "os:system"}
+    torch.save(ck, student)
+    _refused(run, capsys, "bundle", "--run", str(run), "--out", str(tmp_path / "b"),
+             words=("student.pt", "os:system", "not a plain word"))
