@@ -29,7 +29,6 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
@@ -573,9 +572,6 @@ def main(argv: list[str] | None = None) -> int:
     except HwFault as e:
         print(f"hw_node: error: {e}; motors damped, then idle", file=sys.stderr, flush=True)
         return 1
-    except (_rclpy.RCLError, _rclpy.UnknownROSArgsError) as e:  # e.g. a malformed --ros-args
-        print(f"hw_node: error: {clip(str(e), 240)}", file=sys.stderr, flush=True)
-        return 2
 
 
 if __name__ == "__main__":

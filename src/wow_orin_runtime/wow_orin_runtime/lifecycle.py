@@ -91,8 +91,15 @@ def run_node(
 
     node = executor = spinner = None
     code = 0
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except (_rclpy.RCLError, _rclpy.UnknownROSArgsError) as e:  # a malformed --ros-args
+        reason = str(e).split(", at ")[0][:240]
+        print(f"{prog}: error: bad ROS arguments: {reason}", file=sys.stderr)
+        return 2
+    try:
         hold_signals()
         if not stop.is_set():
             node = make_node()
