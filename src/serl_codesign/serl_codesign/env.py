@@ -14,11 +14,11 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 from tensordict import TensorDict
-from wow_orin_sim.config import EngineConfig, PushConfig, RandomizationConfig
-from wow_orin_sim.engine import BatchedEngine
 
 from serl_codesign.tasks.base import RewardInputs, TaskConfig, compute_rewards
 from wow_orin_policy import observation as obs_lib
+from wow_orin_sim.config import EngineConfig, PushConfig, RandomizationConfig
+from wow_orin_sim.engine import BatchedEngine
 
 PRIVILEGED_VEL_DIM = 3  # the first privileged values are v_t; the rest is e_t and L
 
@@ -196,13 +196,24 @@ class SerlEnv:
         a = np.clip(actions, -self.task.action_clip, self.task.action_clip)
         return self.engine.default_pose + self.task.action_scale * a
 
+    def _actions(self, actions: torch.Tensor) -> np.ndarray:
+        """The policy's actions as a fresh float64 array (it becomes `last_action`): NaN -> 0,
+        clipped, in place (one copy from the tensor, no temporaries)."""
+        a = np.array(actions.detach().cpu().numpy(), dtype=np.float64)
+        np.nan_to_num(a, copy=False, nan=0.0)
+        return np.clip(a, -self.task.action_clip, self.task.action_clip, out=a)
+
     def step(self, actions: torch.Tensor):
-        a = np.nan_to_num(actions.detach().cpu().numpy().astype(np.float64), nan=0.0)
-        a = np.clip(a, -self.task.action_clip, self.task.action_clip)
-        r = self.engine.step(self.targets(a))
+        a = self._actions(actions)
+        targets = self.task.action_scale * a
+        targets += self.engine.default_pose  # = targets(a), `a` already clipped
+        r = self.engine.step(targets)
         self.global_step += 1
         self.episode_length_buf += 1
-        self.push_timer = np.where(self.engine.push_active, 0.5, np.maximum(self.push_timer - self.dt, 0.0))
+        timer = self.push_timer
+        timer -= self.dt
+        np.maximum(timer, 0.0, out=timer)
+        timer[self.engine.push_active] = 0.5
         if self.global_step % max(1, round(self.task.commands.resample_s / self.dt)) == 0:
             self._resample_commands()
 
@@ -226,12 +237,13 @@ class SerlEnv:
             swing_height=self.task.swing_height_m,
         )
         terms = compute_rewards(self.task.weights, inputs, self.dt)
-        reward = np.sum(list(terms.values()), axis=0)
-        if self.task.only_positive_rewards:
-            reward = np.clip(reward, 0.0, None)
-        reward = np.nan_to_num(reward, nan=0.0)
-        for k, v in terms.items():
+        reward = np.zeros(self.num_envs)
+        for k, v in terms.items():  # term by term, in order: the same sum as np.sum over the stack
+            reward += v
             self._episode_sums[k] += v
+        if self.task.only_positive_rewards:
+            np.maximum(reward, 0.0, out=reward)
+        np.nan_to_num(reward, copy=False, nan=0.0)
         self.reward_sum += reward
         self.last_action = a
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+PRECISIONS = ("fp32", "bf16")
+
 
 @dataclass(frozen=True)
 class Preset:
@@ -19,6 +21,17 @@ class Preset:
     mini_batches: int
     variance_threshold: float
     torch_threads: int = 2
+    # The PPO update's forward pass and losses under torch.autocast("cpu", bfloat16) (rsl_rl's
+    # use_mixed_precision; weights, gradients and Adam stay fp32): about half the update's
+    # time on a CPU with AMX / AVX512-BF16. The rollout's inference stays fp32. "fp32" for a
+    # CPU without native bf16, where autocast is emulated and slower.
+    precision: str = "bf16"
+
+    def __post_init__(self) -> None:
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"preset {self.name}: precision must be one of {PRECISIONS}, got {self.precision!r}")
+        if self.torch_threads < 1:
+            raise ValueError(f"preset {self.name}: torch_threads must be >= 1, got {self.torch_threads}")
 
     @property
     def num_envs(self) -> int:

@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import torch
 from rsl_rl.runners import OnPolicyRunner
 from tqdm import tqdm
 
@@ -24,9 +25,17 @@ from serl_codesign.teacher import ppo_train_cfg
 
 class SerlRunner(OnPolicyRunner):
     """OnPolicyRunner whose own end-of-learn checkpoints are skipped: SERL checkpoints
-    once per evolution iteration with its full state (GA, history, optimizer)."""
+    once per evolution iteration with its full state (GA, history, optimizer). Its Adam runs
+    the fused kernel: the same update rule in one pass over all parameters."""
 
     allow_save = False
+
+    def __init__(self, env, train_cfg: dict, log_dir: str | None = None, device: str = "cpu") -> None:
+        super().__init__(env, train_cfg, log_dir=log_dir, device=device)
+        opt = self.alg.optimizer
+        if type(opt) is torch.optim.Adam and not opt.defaults.get("fused"):
+            params = [p for g in opt.param_groups for p in g["params"]]
+            self.alg.optimizer = torch.optim.Adam(params, lr=opt.param_groups[0]["lr"], fused=True)
 
     def save(self, path: str, infos: dict | None = None) -> None:
         if self.allow_save:
@@ -57,7 +66,8 @@ def learn_with_progress(runner, iterations: int, log_path: Path, desc: str, chun
 
 
 def train_cfg_for(preset: Preset) -> dict:
-    return ppo_train_cfg(list(preset.hidden_dims), preset.steps_per_env, preset.epochs, preset.mini_batches)
+    return ppo_train_cfg(list(preset.hidden_dims), preset.steps_per_env, preset.epochs, preset.mini_batches,
+                         mixed_precision=preset.precision == "bf16")
 
 
 def make_env(preset: Preset, task_name: str, designs: np.ndarray, seed: int, num_envs: int | None = None,
