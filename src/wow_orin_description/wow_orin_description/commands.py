@@ -8,7 +8,8 @@ A command is a sensor_msgs/JointState read as plain fields (so this module needs
   (N m, feed-forward) are empty (read as zeros) or have one value per name.
 - Every value is finite.
 - The **damping request** (the safe state: no stiffness, damping only) is the one exception:
-  names, an EMPTY position, an all-zero velocity per name, and an empty or all-zero effort.
+  known names, an EMPTY position, an all-zero velocity per name, and an empty or all-zero
+  effort. It damps the whole robot, whichever joints it names.
   `damping_request(names)` builds its fields.
 
 `parse_joint_command` turns the fields into `JointTargets` in table order, `DAMPING`, or raises
@@ -72,15 +73,15 @@ def parse_joint_command(table: Sequence[str], name: Sequence[str], position: Seq
     names, n = list(name), len(name)
     if n == 0:
         raise CommandError("no joint names (a command must name its joints)")
-    if len(position) == 0 and len(velocity) == n and not any(velocity) and not any(effort) \
-            and len(effort) in (0, n):
-        return DAMPING
     index = {j: i for i, j in enumerate(table)}
     unknown = [x for x in names if x not in index]
     if unknown:
         raise CommandError(f"unknown joint names: {_short(unknown)}")
     if len(set(names)) != n:
         raise CommandError("a joint is named twice")
+    if len(position) == 0 and len(velocity) == n and not any(velocity) and not any(effort) \
+            and len(effort) in (0, n):
+        return DAMPING
     if len(position) != n:
         raise CommandError(f"{n} names but {len(position)} positions")
     for label, values in (("velocity", velocity), ("effort", effort)):

@@ -30,11 +30,14 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from wow_orin_description import load_robot
+from wow_orin_description.commands import DAMPING, CommandError, parse_joint_command
+from wow_orin_description.urdf import build_urdf
 from wow_orin_hw.a1_protocol import MODE_FOC, MODE_IDLE
 from wow_orin_hw.bus import IO_ERROR
 from wow_orin_hw.calibration import compute_offsets, write_offsets
@@ -77,18 +80,18 @@ class HwNode(Node):
         super().__init__("hw_node")
         self.spec = load_robot()
         n = self.spec.num_joints
-        self.p = self._read_parameters()  # checked before any port opens
-        self.kp, self.kd = list(self.p.kp), list(self.p.kd)
-        self.damping_kd = list(self.p.damping_kd)
-        self.calibration_pose = list(self.p.calibration_pose)
-        start = Mode(self.p.start_mode)
+        self.params = self._read_parameters()  # checked before any port opens
+        self.kp, self.kd = list(self.params.kp), list(self.params.kd)
+        self.damping_kd = list(self.params.damping_kd)
+        self.calibration_pose = list(self.params.calibration_pose)
+        start = Mode(self.params.start_mode)
         self.safety = Safety(SafetyConfig(
-            watchdog_timeout_s=self.p.watchdog_timeout_s,
-            max_consecutive_failures=self.p.max_consecutive_failures,
-            temperature_derate_c=self.p.temperature_derate_c,
-            temperature_limit_c=self.p.temperature_limit_c,
-            derate_factor=self.p.derate_factor,
-            joint_limit_margin_rad=self.p.joint_limit_margin_rad,
+            watchdog_timeout_s=self.params.watchdog_timeout_s,
+            max_consecutive_failures=self.params.max_consecutive_failures,
+            temperature_derate_c=self.params.temperature_derate_c,
+            temperature_limit_c=self.params.temperature_limit_c,
+            derate_factor=self.params.derate_factor,
+            joint_limit_margin_rad=self.params.joint_limit_margin_rad,
         ), Mode.DAMPING if start == Mode.ACTIVE else start)
         # start_mode active: measure first (damping), then ramp the gains from the measured
         # pose (`_soft_start`), never a full-stiffness jump before any /joint_commands.
@@ -97,8 +100,8 @@ class HwNode(Node):
         self._ramp = 1.0
         self._commanded = False  # a valid /joint_commands since the soft start began
         self.start_status = "measuring the pose" if start == Mode.ACTIVE else "none"
-        busmap = load_bus_map(self.p.bus_config or None, self.spec)
-        self.calibration_file = self.p.calibration_file
+        busmap = load_bus_map(self.params.bus_config or None, self.spec)
+        self.calibration_file = self.params.calibration_file
         cal = os.path.expanduser(self.calibration_file)
         if cal and os.path.isfile(cal):  # isfile: never raises on an odd path
             busmap = busmap.with_offsets(load_offsets(cal, self.spec))
@@ -107,14 +110,14 @@ class HwNode(Node):
         self.driver: A1Driver | None = None
         self.cpu_latency: CpuLatencyHold | None = None
         try:
-            if self.p.emulate:
+            if self.params.emulate:
                 from wow_orin_hw.emulator import Emulator
 
-                self.emulator = Emulator(busmap, self.p.emulator_state_file or None,
-                                         self.p.emulator_control_file or None).start()
+                self.emulator = Emulator(busmap, self.params.emulator_state_file or None,
+                                         self.params.emulator_control_file or None).start()
                 busmap = self.emulator.host_bus_map()
             self.driver = A1Driver(busmap, self.spec)
-            self.cpu_latency = CpuLatencyHold(self.p.cpu_dma_latency_us)
+            self.cpu_latency = CpuLatencyHold(self.params.cpu_dma_latency_us)
         except BaseException:
             self._close_hardware()
             raise
@@ -144,9 +147,13 @@ class HwNode(Node):
         # diagnostics spin in the executor's thread, so a slow bus (timeouts) never keeps
         # them waiting.
         self._lock = threading.Lock()  # guards self.safety across those threads
-        self.pub_js = self.create_publisher(JointState, "/joint_states", qos_profile_sensor_data)
+        self.pub_js = self.create_publisher(JointState, "joint_states", qos_profile_sensor_data)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(JointState, "/joint_commands", self.on_command,
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.pub_description = self.create_publisher(String, "robot_description", latched)
+        self.pub_description.publish(String(data=build_urdf(self.params.thigh, self.params.shin)))
+        self.create_subscription(JointState, "joint_commands", self.on_command,
                                  QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
         for name, fn in (("~/idle", lambda: self._request(Mode.IDLE)),
                          ("~/damping", lambda: self._request(Mode.DAMPING)),
@@ -155,12 +162,12 @@ class HwNode(Node):
                          ("~/reset", self.safety.reset),
                          ("~/calibrate", self._calibrate)):
             self.create_service(Trigger, name, self._trigger(fn))
-        if self.p.diagnostics_rate_hz > 0:
-            self.create_timer(1.0 / self.p.diagnostics_rate_hz, self.publish_diagnostics,
+        if self.params.diagnostics_rate_hz > 0:
+            self.create_timer(1.0 / self.params.diagnostics_rate_hz, self.publish_diagnostics,
                               clock=self.steady)
         self.get_logger().info(
             f"hw_node: {len(busmap.buses)} buses from {busmap.source}, "
-            f"{self.p.rate_hz:g} Hz, start mode {self.p.start_mode}, "
+            f"{self.params.rate_hz:g} Hz, start mode {self.params.start_mode}, "
             f"cpu_dma_latency {self.cpu_latency.status}")
 
     # --- parameters --------------------------------------------------------------------
@@ -197,6 +204,8 @@ class HwNode(Node):
             emulator_control_file=p("emulator_control_file", ""),
             # PM QoS wake-up latency bound while the node runs (wow_orin_hw.realtime); -1: leave.
             cpu_dma_latency_us=p("cpu_dma_latency_us", 0),
+            thigh=p("thigh", self.spec.nominal_thigh),  # the built design: robot_description
+            shin=p("shin", self.spec.nominal_shin),
         ).check(self.spec)
 
     # --- services ----------------------------------------------------------------------
@@ -261,37 +270,18 @@ class HwNode(Node):
             self._flush_events()
 
     def _parse_command(self, msg: JointState) -> str:
-        n = len(self.names)
-        names = list(msg.name)
-        pos = list(msg.position)
-        vel = list(msg.velocity)
-        if names and not pos and len(vel) == len(names) and not any(vel) \
-                and (not msg.effort or (len(msg.effort) == len(names) and not any(msg.effort))):
-            return _DAMPING  # damping request (policy_node.damping_request)
-        if not names:
-            if len(pos) != n:
-                return f"no names and {len(pos)} positions (expected {n} in table order)"
-            order = list(range(n))
-        else:
-            if len(pos) != len(names):
-                return f"{len(names)} names but {len(pos)} positions"
-            if len(set(names)) != len(names):
-                return "duplicate joint names"
-            missing = [j for j in self.names if j not in names]
-            if missing:
-                return f"joints missing: {missing}"
-            where = {name: k for k, name in enumerate(names)}
-            order = [where[j] for j in self.names]
-        eff = list(msg.effort)
-        for label, arr in (("velocity", vel), ("effort", eff)):
-            if arr and len(arr) != len(pos):
-                return f"{len(arr)} {label} values for {len(pos)} positions"
-        q = [pos[k] for k in order]
-        dq = [vel[k] for k in order] if vel else [0.0] * n
-        tau = [eff[k] for k in order] if eff else [0.0] * n
-        if not all(math.isfinite(x) for x in (*q, *dq, *tau)):
-            return "NaN or inf in the command"
-        self.cmd_q, self.cmd_dq, self.cmd_tau = q, dq, tau
+        """"" for a good command (now the targets), _DAMPING, or the reason for rejecting it
+        (the contract: wow_orin_description.commands; unnamed joints keep their targets)."""
+        try:
+            cmd = parse_joint_command(self.names, msg.name, msg.position, msg.velocity, msg.effort)
+        except CommandError as e:
+            return str(e)
+        if cmd is DAMPING:
+            return _DAMPING
+        named = cmd.mask.tolist()
+        self.cmd_q = [new if m else old for new, m, old in zip(cmd.position.tolist(), named, self.cmd_q, strict=True)]
+        self.cmd_dq = [new if m else old for new, m, old in zip(cmd.velocity.tolist(), named, self.cmd_dq, strict=True)]
+        self.cmd_tau = [new if m else old for new, m, old in zip(cmd.effort.tolist(), named, self.cmd_tau, strict=True)]
         self.cmd_time = self._now()
         self.last_was_damping_request = False
         self._commanded = True
@@ -301,7 +291,7 @@ class HwNode(Node):
     def run(self, stop: threading.Event) -> None:
         """The control loop (run_node's work): one cycle per period on the steady clock
         until `stop`; raises HwFault when the node cannot go on."""
-        period = 1.0 / self.p.rate_hz
+        period = 1.0 / self.params.rate_hz
         deadline = time.monotonic()
         while not stop.is_set():
             self.tick()
@@ -329,7 +319,7 @@ class HwNode(Node):
             self.get_logger().debug(traceback.format_exc())
             with self._lock:
                 self.safety._trip(f"internal error: {why}")
-            if self._cycle_errors >= self.p.max_consecutive_failures:
+            if self._cycle_errors >= self.params.max_consecutive_failures:
                 self.fatal = f"the control cycle failed {self._cycle_errors} times in a row ({why})"
         self._flush_events()
 
@@ -396,7 +386,7 @@ class HwNode(Node):
         now = self._now()
         if self._measure_until < 0.0:
             self._measure_until = now + START_MEASURE_S
-        margin = self.p.joint_limit_margin_rad
+        margin = self.params.joint_limit_margin_rad
         bad = [j.name for j, q, ok in zip(self.spec.joints, position, replied, strict=True)
                if not (ok and math.isfinite(q) and j.lower - margin <= q <= j.upper + margin)]
         if bad and now < self._measure_until:
@@ -421,7 +411,7 @@ class HwNode(Node):
                 self.safety.refuse(f"refused start_mode active: {why}")
         if ok:
             self.get_logger().info(f"start_mode active: holding the measured pose, gains "
-                                   f"ramped over {self.p.soft_start_s:g} s")
+                                   f"ramped over {self.params.soft_start_s:g} s")
         else:
             self.get_logger().error(f"start_mode active refused: {why}; staying in damping")
 
@@ -429,7 +419,7 @@ class HwNode(Node):
         """The gain ramp (under the lock): until the first /joint_commands the held pose
         is the command, so the watchdog starts counting when the ramp ends."""
         now = self._now()
-        self._ramp = min(1.0, (now - self._ramp_t0) / self.p.soft_start_s)
+        self._ramp = min(1.0, (now - self._ramp_t0) / self.params.soft_start_s)
         if not self._commanded:
             self.cmd_time = now
         if self._ramp >= 1.0:
@@ -438,7 +428,7 @@ class HwNode(Node):
     def _lost_bus(self) -> None:
         """A bus whose every motor failed with I/O errors (the device went away, not a
         silent motor) for max_consecutive_failures cycles: the node cannot go on."""
-        limit = self.p.max_consecutive_failures
+        limit = self.params.max_consecutive_failures
         for w in self.driver.buses.workers:
             stats = list(w.stats.values())
             if stats and all(st.last_outcome == IO_ERROR and st.consecutive_failures >= limit
@@ -454,8 +444,8 @@ class HwNode(Node):
             return
         n = self.spec.num_joints
         zero = [0.0] * n
-        period = 1.0 / self.p.rate_hz
-        steps = max(1, round(self.p.shutdown_damping_s * self.p.rate_hz))
+        period = 1.0 / self.params.rate_hz
+        steps = max(1, round(self.params.shutdown_damping_s * self.params.rate_hz))
         for mode, gains, count in ((MODE_FOC, self.damping_kd, steps), (MODE_IDLE, zero, IDLE_PACKETS)):
             for _ in range(count):
                 t0 = time.monotonic()
@@ -531,7 +521,7 @@ class HwNode(Node):
                       kv("polling", "single_thread" if self.driver.buses.single_thread else "threads"),
                       kv("exchange", FAST_PATH),
                       kv("cpu_dma_latency", self.cpu_latency.status),
-                      kv("start_mode", self.p.start_mode), kv("start", self.start_status),
+                      kv("start_mode", self.params.start_mode), kv("start", self.start_status),
                       kv("gain_ramp", f"{self._ramp:.3f}")]
         arr.status.append(top)
         for i, name in enumerate(self.names):

@@ -10,9 +10,9 @@ never a zero-torque command.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
-from wow_orin_description.robot import JointSpec, RobotSpec
+from wow_orin_description.robot import DesignError, JointSpec, RobotSpec, check_design, load_robot
 from wow_orin_hw.a1_protocol import KD_SCALE, KP_SCALE
 from wow_orin_hw.units import KD_FACTOR, KP_FACTOR
 from wow_orin_runtime.lifecycle import ParameterError
@@ -73,9 +73,16 @@ class HwParams:
     emulator_state_file: str = ""
     emulator_control_file: str = ""
     cpu_dma_latency_us: int = 0
+    # The built design's leg lengths, m (robot_description); default: the table's nominal design.
+    thigh: float = field(default_factory=lambda: load_robot().nominal_thigh)
+    shin: float = field(default_factory=lambda: load_robot().nominal_shin)
 
     def check(self, spec: RobotSpec) -> HwParams:
         """Raise ParameterError (one line, naming the parameter) unless every value is usable."""
+        try:
+            check_design(self.thigh, self.shin, spec.design_space)
+        except DesignError as e:
+            raise ParameterError(f"parameters 'thigh'/'shin': {e}") from None
         def bound(name: str, lo: float, hi: float, lo_open: bool = False) -> None:
             v = getattr(self, name)
             if not (math.isfinite(v) and (v > lo if lo_open else v >= lo) and v <= hi):
