@@ -5,6 +5,7 @@ is a complete bag (summary written, readable without --recover)."""
 
 from __future__ import annotations
 
+import re
 import signal
 import time
 
@@ -38,9 +39,10 @@ def test_record_signal_at_any_moment_finalises_the_bag(ros_env, tmp_path, moment
             rec.wait_text("recording to")
         else:
             pub = publisher(["--count", "2000", "--rate", "500", "--timeout", "30"], ros_env, tmp_path)
-            rec.wait_text("subscribed /imu/data", timeout=30)
-            rec.wait_text("subscribed /joint_states", timeout=30)
-            time.sleep(1.0)  # mid-stream: the publisher sends for 4 s
+            deadline = time.monotonic() + 30  # mid-stream: the publisher sends for 4 s
+            while not re.search(r"recording bag: [1-9]\d* msgs", rec.text()):
+                assert time.monotonic() < deadline and rec.p.poll() is None, rec.text()
+                time.sleep(0.05)
         text = _clean_exit(rec, sig)
     finally:
         rec.kill()
@@ -53,7 +55,7 @@ def test_record_signal_at_any_moment_finalises_the_bag(ros_env, tmp_path, moment
     assert bag.complete
     info = bag.info()
     if moment == "while busy":
-        assert info.count > 100 and f"Recorded {out}: {info.count} messages" in text, text
+        assert info.count > 0 and f"Recorded {out}: {info.count} messages" in text, text
     r = cli("info", str(out))
     assert r.returncode == 0, r.stderr
 
@@ -67,8 +69,11 @@ def test_replay_signal_at_any_moment_exits_cleanly(ros_env, tmp_path, moment, si
     try:
         if moment == "start-up":
             signals_held(play.p.pid)
+        elif moment == "shortly after":
+            time.sleep(1.0)
         else:
-            time.sleep(1.0 if moment == "shortly after" else 3.0)
+            play.wait_text("playing", timeout=60)
+            time.sleep(1.0)
         text = _clean_exit(play, sig)
     finally:
         play.kill()

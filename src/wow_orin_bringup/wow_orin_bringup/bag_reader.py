@@ -157,7 +157,7 @@ class _McapFile:
                      data_length: int, head: bytes) -> None:
         """Refuse a chunk whose decompression would be unbounded, before mcap decompresses
         it: zstd trusts the frame's content size, lz4 grows its buffer as it goes."""
-        what = f"{self.path} is corrupt: the chunk at byte {where}"
+        what = f"{self.path} is corrupt: " + (f"the chunk at byte {where}" if where >= 0 else "a chunk")
         if compression not in ("", "zstd", "lz4"):
             raise BagError(f"{what} has unsupported compression {short(compression)}")
         if uncompressed_size > MAX_CHUNK_BYTES or data_length > MAX_CHUNK_BYTES:
@@ -178,10 +178,11 @@ class _McapFile:
             except (RuntimeError, ValueError) as exc:
                 raise BagError(f"{what} is not an lz4 frame ({_cause(exc)})") from None
             # Without a content size, lz4 grows its output as it goes: bound the worst case.
-            worst = content or data_length * _LZ4_MAX_RATIO
-            if worst > (MAX_CHUNK_BYTES if content else 4 * MAX_CHUNK_BYTES):
+            worst, limit = (content, MAX_CHUNK_BYTES) if content else \
+                (data_length * _LZ4_MAX_RATIO, 4 * MAX_CHUNK_BYTES)
+            if worst > limit:
                 raise BagError(f"{what} may decompress to {worst} bytes (more than "
-                               f"{MAX_CHUNK_BYTES >> 20} MiB)")
+                               f"{limit >> 20} MiB)")
 
     def _check_indexed_chunks(self, f: Any) -> None:
         """Every chunk the summary indexes: its header read and checked in place."""

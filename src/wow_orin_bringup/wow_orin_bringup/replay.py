@@ -224,6 +224,7 @@ def main(argv: list[str] | None = None) -> int:
         t_start = time.monotonic()
         player = Player(node, bag, args)
         player.wait_ready()
+        print(f"playing {bag.path}: {len(player.publishers)} topics", file=sys.stderr, flush=True)
         while not stop.is_set():
             before = player.published
             player.play_once()
