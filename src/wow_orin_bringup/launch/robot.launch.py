@@ -27,6 +27,6 @@ def generate_launch_description() -> LaunchDescription:
              parameters=[os.path.join(config, "policy.yaml"), {"bundle": bundle}]),
         Node(package="wow_orin_bringup", executable="record", name="recorder", output="screen",
              arguments=["-o", LaunchConfiguration("bag"), "/joint_states", "/imu/data",
-                        "/joint_commands", "/cmd_vel", "/odom", "/diagnostics"],
+                        "/joint_commands", "/cmd_vel", "/odom/estimate", "/diagnostics"],
              condition=IfCondition(LaunchConfiguration("record"))),
     ])

@@ -7,8 +7,8 @@ ground-truth /odom and /joint_states, and reports: distance_m (pelvis path lengt
 tracking_error_mps (mean |commanded - achieved| body xy velocity, after the start-up
 ramp), falls (pelvis below 60 % of its standing height or tilted beyond 53°, the training
 env's termination rule), cot (mean sum |tau qd| / (m g v) while commanded to walk), plus
-the estimator's velocity RMSE (the policy node's /odom, remapped here to
-/policy_node/odom so it cannot mix with the ground truth). `--json` prints them as one
+the estimator's velocity RMSE (the policy node's estimate on /odom/estimate against the
+sim's ground truth on /odom). `--json` prints them as one
 JSON object on the last line. A PNG of commanded vs achieved velocity is always written;
 `--video` asks the sim node for an MP4.
 
@@ -119,7 +119,7 @@ def make_recorder(duration: float, speed: float, yaw_rate: float):
             self.pub = self.create_publisher(Twist, "/cmd_vel", 10)
             self.create_subscription(Clock, "/clock", self._on_clock, 10)
             self.create_subscription(Odometry, "/odom", self._on_odom, reliable)
-            self.create_subscription(Odometry, "/policy_node/odom", self._on_estimate, reliable)
+            self.create_subscription(Odometry, "/odom/estimate", self._on_estimate, reliable)
             self.create_subscription(JointState, "/joint_states", self._on_js, qos_profile_sensor_data)
 
         @staticmethod
@@ -244,7 +244,7 @@ def drive(rec, a: argparse.Namespace, bundle, env: dict[str, str], stop_ev: thre
     on every exit path stop sim_node first (the physics), then policy_node."""
     lock = f"lockstep:={'true' if a.lockstep else 'false'}"
     pol_args = [executable("wow_orin_policy", "policy_node"), "--ros-args", "-p", f"bundle:={bundle.path}",
-                "-p", "use_sim_time:=true", "-p", lock, "-r", "/odom:=/policy_node/odom"]
+                "-p", "use_sim_time:=true", "-p", lock]
     sim_args = [executable("wow_orin_sim", "sim_node"), "--ros-args", "-p", f"bundle:={bundle.path}",
                 "-p", "use_sim_time:=true", "-p", lock, "-p", f"control_dt:={bundle.control_dt}"]
     if a.video:

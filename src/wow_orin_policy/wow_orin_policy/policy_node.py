@@ -98,8 +98,8 @@ class PolicyNode(Node):
 
     def __init__(self) -> None:
         super().__init__("policy_node")
-        self.p = self._read_parameters()
-        self.bundle = load_bundle(self.p["bundle"])
+        self.params = self._read_parameters()
+        self.bundle = load_bundle(self.params["bundle"])
         b = self.bundle
         for note in b.notes:
             self.get_logger().warn(note)
@@ -120,7 +120,7 @@ class PolicyNode(Node):
         self.t_enable = 0.0
         self.ramp_from = b.default_pose.copy()
         self.ramp_t0 = 0.0
-        self.enable_after_ramp = self.p["autostart"]
+        self.enable_after_ramp = self.params["autostart"]
         self.next_tick = -math.inf
         self.t_last = 0.0  # time of the last control step (node clock, or sensor stamp in lockstep)
         self.steps = 0
@@ -128,17 +128,17 @@ class PolicyNode(Node):
 
         sensor = qos_profile_sensor_data
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        self.pub_cmd = self.create_publisher(JointState, "/joint_commands", reliable)
-        self.pub_odom = self.create_publisher(Odometry, "/odom", reliable)
+        self.pub_cmd = self.create_publisher(JointState, "joint_commands", reliable)
+        self.pub_odom = self.create_publisher(Odometry, "odom/estimate", reliable)  # /odom: ground truth in sim
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", reliable)
         self.pub_obs = (self.create_publisher(Float32MultiArray, "~/observation",
                                               QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
-                        if self.p["publish_observation"] else None)
-        self.create_subscription(JointState, "/joint_states", self._guard(self._on_joint_states), sensor)
-        self.create_subscription(Imu, "/imu/data", self._guard(self._on_imu), sensor)
-        self.create_subscription(Twist, "/cmd_vel", self._guard(self._on_cmd_vel), 10)
+                        if self.params["publish_observation"] else None)
+        self.create_subscription(JointState, "joint_states", self._guard(self._on_joint_states), sensor)
+        self.create_subscription(Imu, "imu/data", self._guard(self._on_imu), sensor)
+        self.create_subscription(Twist, "cmd_vel", self._guard(self._on_cmd_vel), 10)
         self.create_service(SetBool, "~/enable", self._on_enable)
-        if not self.p["lockstep"]:
+        if not self.params["lockstep"]:
             self.create_timer(self.dt, self._guard(self._on_timer))
         self.create_timer(DIAG_PERIOD_S, self._guard(self._diagnostics), clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -147,8 +147,9 @@ class PolicyNode(Node):
         self.msg_odom.child_frame_id = "base_link"
         self.get_logger().info(
             f"policy: bundle {b.path} (design {b.thigh:.2f}/{b.shin:.2f} m, task {b.task}), control "
-            f"{1 / self.dt:g} Hz, {'lockstep' if self.p['lockstep'] else 'timer'}, ramp {self.p['ramp_time']:g} s, "
-            f"autostart {self.p['autostart']}")
+            f"{1 / self.dt:g} Hz, {'lockstep' if self.params['lockstep'] else 'timer'}, "
+            f"ramp {self.params['ramp_time']:g} s, "
+            f"autostart {self.params['autostart']}")
 
     # -- parameters -----------------------------------------------------------------------
     def _param(self, name: str, default, kind: type, desc: str):
@@ -231,7 +232,7 @@ class PolicyNode(Node):
         if not np.isfinite(c).all():
             self.input_fault = "NaN/inf in /cmd_vel"
             return
-        if self.p["clamp_cmd_vel"]:
+        if self.params["clamp_cmd_vel"]:
             for i, k in enumerate(("vx", "vy", "yaw_rate")):
                 if k in self.bundle.commands:
                     c[i] = np.clip(c[i], *self.bundle.commands[k])
@@ -255,14 +256,15 @@ class PolicyNode(Node):
                 return res
             self.enable_after_ramp = True
             self._start_ramp(self._now())
-            res.success, res.message = True, f"ramping to the default pose over {self.p['ramp_time']:g} s, then policy"
+            res.success = True
+            res.message = f"ramping to the default pose over {self.params['ramp_time']:g} s, then policy"
         self._diagnostics()
         return res
 
     # -- control ----------------------------------------------------------------------------
     def _maybe_lockstep(self) -> None:
         """Lockstep: step once both sensors carry the same stamp at or past the next tick."""
-        if not self.p["lockstep"] or self.js is None or self.imu is None:
+        if not self.params["lockstep"] or self.js is None or self.imu is None:
             return
         ts, ti = _stamp_s(self.js.header.stamp), _stamp_s(self.imu.header.stamp)
         if abs(ts - ti) > 1e-6 or ts < self.next_tick - 1e-6:
@@ -276,7 +278,7 @@ class PolicyNode(Node):
     def _fault(self, now: float) -> str:
         if self.input_fault:
             return self.input_fault
-        timeout = self.p["sensor_timeout"]
+        timeout = self.params["sensor_timeout"]
         for topic, rx in (("/joint_states", self.rx_js), ("/imu/data", self.rx_imu)):
             if now - rx > timeout + 1e-9:
                 age = "ever" if rx == -math.inf else f"{now - rx:.3f} s"
@@ -284,8 +286,8 @@ class PolicyNode(Node):
         o = self.imu.orientation
         gz = obs_lib.gravity_from_quat(np.array([[o.w, o.x, o.y, o.z]]))[0, 2]
         tilt = math.acos(float(np.clip(-gz, -1.0, 1.0)))
-        if tilt > self.p["max_tilt"]:
-            return f"tilt {tilt:.2f} rad beyond max_tilt {self.p['max_tilt']:g} rad"
+        if tilt > self.params["max_tilt"]:
+            return f"tilt {tilt:.2f} rad beyond max_tilt {self.params['max_tilt']:g} rad"
         return ""
 
     def _step(self, now: float) -> None:
@@ -306,7 +308,7 @@ class PolicyNode(Node):
             self._publish_damping()
             return
         if self.mode == Mode.RAMPING:
-            T = self.p["ramp_time"]
+            T = self.params["ramp_time"]
             alpha = 1.0 if T <= 0 else min(1.0, (now - self.ramp_t0) / T)
             if alpha < 1.0:
                 self._publish_targets(self.ramp_from + alpha * (self.bundle.default_pose - self.ramp_from))
@@ -396,8 +398,9 @@ class PolicyNode(Node):
         an = od.twist.twist.angular
         an.x, an.y, an.z = w.x, w.y, w.z
         cov = np.zeros((6, 6))
-        cov[:3, :3] = self.filter.covariance
+        cov[:3, :3] = self.filter.covariance  # the Kalman filter's P of the body velocity
         od.twist.covariance = cov.ravel().tolist()
+        od.pose.covariance[0] = -1.0  # position is dead reckoning of that velocity: not estimated
         self.pub_odom.publish(od)
 
     def _diagnostics(self) -> None:
