@@ -1,0 +1,73 @@
+"""Two robots in one ROS domain (issue 18): sim + policy pairs under /robot1 and /robot2 (the
+`-r __ns:=` remap, as `ros2 run ... --ros-args -r __ns:=/robot1`). Robot 1 is told to walk,
+robot 2 to stand: robot 1 walks, robot 2 stays put and upright, so neither hears the other."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import rclpy
+from conftest import ROOT, installed_exe
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
+from policy_util import stop
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+BUNDLE = ROOT / "bundles" / "wow_orin_serl"
+
+
+def _start(pkg: str, exe: str, ns: str, env: dict) -> object:
+    import subprocess
+
+    return subprocess.Popen([installed_exe(pkg, exe), "--ros-args", "-r", f"__ns:={ns}", "-p", f"bundle:={BUNDLE}"],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def test_two_namespaced_robots_walk_side_by_side_without_crosstalk(ros_env) -> None:
+    procs = [_start(pkg, exe, ns, ros_env) for ns in ("/robot1", "/robot2")
+             for pkg, exe in (("wow_orin_sim", "sim_node"), ("wow_orin_policy", "policy_node"))]
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = Node("namespace_test", context=ctx)
+    odom: dict[str, list[tuple[float, float, float]]] = {"/robot1": [], "/robot2": []}
+    estimates = {"/robot1": 0, "/robot2": 0}
+    for ns in odom:
+        node.create_subscription(Odometry, f"{ns}/odom",
+                                 lambda m, ns=ns: odom[ns].append((m.pose.pose.position.x, m.pose.pose.position.y,
+                                                                   m.pose.pose.position.z)), 10)
+        node.create_subscription(Odometry, f"{ns}/odom/estimate",
+                                 lambda m, ns=ns: estimates.__setitem__(ns, estimates[ns] + 1), 10)
+    cmd = {ns: node.create_publisher(Twist, f"{ns}/cmd_vel", 10) for ns in odom}
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    spin = threading.Thread(target=executor.spin, daemon=True)
+    spin.start()
+    try:
+        deadline = time.monotonic() + 60
+        while not all(odom.values()) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert all(odom.values()), "a sim published no odometry"
+        start = {ns: odom[ns][-1] for ns in odom}
+        walk, still = Twist(), Twist()
+        walk.linear.x = 0.4
+        t_end = time.monotonic() + 12
+        while time.monotonic() < t_end:
+            cmd["/robot1"].publish(walk)
+            cmd["/robot2"].publish(still)
+            time.sleep(0.1)
+        end = {ns: odom[ns][-1] for ns in odom}
+        moved = {ns: end[ns][0] - start[ns][0] for ns in odom}
+        assert moved["/robot1"] > 0.5, f"robot 1 did not walk: {moved}"
+        assert abs(moved["/robot2"]) < 0.25, f"robot 2 moved although told to stand: {moved}"
+        assert min(end[ns][2] for ns in odom) > 0.5, f"a robot fell: {end}"
+        assert all(estimates.values()), f"no estimate on odom/estimate: {estimates}"
+        for p in procs:
+            assert p.poll() is None, "a node died"
+    finally:
+        outs = [stop(p) for p in procs]
+        executor.shutdown()
+        node.destroy_node()
+        ctx.shutdown()
+    assert not any("Traceback" in o for o in outs)
