@@ -35,11 +35,12 @@ def _leftovers(b: Path) -> list:
     return [p for p in psutil.process_iter(["cmdline"]) if str(b) in " ".join(p.info["cmdline"] or [])]
 
 
-def test_demo_lockstep_reports_json(tmp_path) -> None:
+def test_demo_lockstep_reports_json(ros_env, tmp_path) -> None:
     b = _bundle(tmp_path / "b")
     png = tmp_path / "v.png"
     r = subprocess.run([str(DEMO), "--bundle", str(b), "--duration", "2", "--lockstep", "--json",
-                        "--plot", str(png), "--domain-id", "57"], capture_output=True, text=True, timeout=300)
+                        "--plot", str(png), "--domain-id", ros_env["ROS_DOMAIN_ID"]], capture_output=True, text=True,
+                       timeout=300, env=ros_env)
     assert r.returncode == 0, r.stdout + r.stderr
     report = json.loads(r.stdout.strip().splitlines()[-1])
     for k in ("distance_m", "tracking_error_mps", "falls", "cot"):
