@@ -27,10 +27,10 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 import numpy as np  # noqa: E402
 from mujoco import rollout  # noqa: E402
-from wow_orin_sim.config import EngineConfig  # noqa: E402
-from wow_orin_sim.engine import CONTROL_SPEC, BatchedEngine  # noqa: E402
 
 from wow_orin_description import load_robot  # noqa: E402
+from wow_orin_sim.config import EngineConfig  # noqa: E402
+from wow_orin_sim.engine import CONTROL_SPEC, BatchedEngine  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 

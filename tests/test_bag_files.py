@@ -16,6 +16,7 @@ from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 from mcap.writer import Writer
 from rclpy.serialization import serialize_message
+
 from wow_orin_bringup.bag_reader import Bag
 from wow_orin_bringup.bag_writer import BagWriter
 from wow_orin_bringup.msgdefs import SEPARATOR, message_definition

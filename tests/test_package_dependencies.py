@@ -38,7 +38,8 @@ DEPENDENCIES: dict[str, tuple[str | None, str]] = {
     "imageio_ffmpeg": (None, "imageio-ffmpeg"),
     "ray": (None, "ray"),
 }
-ROS_PACKAGE = re.compile(r"^(rclpy|ament_index_python|rcl_interfaces|builtin_interfaces|std_srvs|launch|launch_ros|\w+_msgs)$")
+ROS_PACKAGE = re.compile(
+    r"^(rclpy|ament_index_python|rcl_interfaces|builtin_interfaces|std_srvs|launch|launch_ros|\w+_msgs)$")
 PACKAGES = sorted(p.name for p in (ROOT / "src").iterdir() if (p / "package.xml").exists())
 
 

@@ -13,10 +13,26 @@ the designs the simulator sees always lie on the manufacturing grid.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
+
+from wow_orin_description import load_robot
+
+
+def design_bounds() -> tuple[tuple[float, float], tuple[float, float]]:
+    """(thigh, shin) ranges, m: robot.yaml's design space, the one source."""
+    space = load_robot().design_space
+    return ((space.min_m, space.max_m), (space.min_m, space.max_m))
+
+
+# history.csv: one row per PPO chunk (warm-up or evolution). The first 12 columns are what
+# the plots read; the rest came with the stopping rules (absent from older runs).
+HISTORY_FIELDS = ("iteration", "env_steps", "wall_time_s", "mean_reward", "max_fitness", "best_thigh_m",
+                  "best_shin_m", "mean_thigh_m", "mean_shin_m", "reward_var", "designs", "rewards",
+                  "phase", "design_spread_m", "fitness_noise_std", "noise_p", "stop_rule")
+HISTORY_REQUIRED = HISTORY_FIELDS[:12]
 
 __all__ = [
     "STOP_RULES",
@@ -66,7 +82,7 @@ class GAConfig:
 
     population_size: int = 250
     bits_per_gene: int = 9
-    gene_ranges: tuple[tuple[float, float], ...] = ((0.20, 0.40), (0.20, 0.40))
+    gene_ranges: tuple[tuple[float, float], ...] = field(default_factory=lambda: design_bounds())
     resolution: float = 0.01
     crossover_rate: float = 0.8
     mutation_rate: float = 0.03
@@ -499,7 +515,7 @@ class HistoryFit:
 
 
 def history_fit(designs: list[np.ndarray], rewards: list[np.ndarray],
-                bounds: tuple[tuple[float, float], ...] = ((0.20, 0.40), (0.20, 0.40)),
+                bounds: tuple[tuple[float, float], ...] | None = None,
                 fraction: float = 0.5, n_boot: int = 1000, seed: int = 0) -> HistoryFit:
     """The answer from the whole later history rather than one noisy generation.
 
@@ -508,6 +524,7 @@ def history_fit(designs: list[np.ndarray], rewards: list[np.ndarray],
     policy improving between generations), and returns the surface's maximum over the
     design space clipped to the range the fitted samples span (no extrapolation) and a
     5-95 % interval from ``n_boot`` refits on individuals resampled within each generation."""
+    bounds = design_bounds() if bounds is None else bounds
     if len(designs) != len(rewards) or not designs:
         raise ValueError("history_fit needs as many reward arrays as design arrays, at least one")
     if not 0.0 < fraction <= 1.0:

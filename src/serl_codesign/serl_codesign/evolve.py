@@ -19,6 +19,7 @@ import torch
 from tqdm import tqdm
 
 from serl_codesign.evolution import (
+    HISTORY_FIELDS,
     GAConfig,
     GeneticAlgorithm,
     design_spread,
@@ -29,10 +30,6 @@ from serl_codesign.evolution import (
 from serl_codesign.presets import Preset
 from serl_codesign.runfiles import evolve_checkpoint, read_json
 from serl_codesign.training import make_env, make_runner, train_cfg_for
-
-HISTORY_FIELDS = ["iteration", "phase", "env_steps", "wall_time_s", "mean_reward", "max_fitness",
-                  "best_thigh_m", "best_shin_m", "mean_thigh_m", "mean_shin_m", "reward_var",
-                  "designs", "rewards", "design_spread_m", "fitness_noise_std", "noise_p", "stop_rule"]
 
 
 def _chunk_seed(seed: int, chunk: int) -> int:
@@ -120,7 +117,8 @@ def evolve(task: str, preset: Preset, seed: int, out: Path, resume: bool = False
     while chunk < total and stopped_by is None:
         t0 = time.time()
         warm = chunk < n_warm
-        population = ga.quantize(warm_rng.uniform(0.2, 0.4, designs.shape)) if warm else designs
+        lo, hi = np.transpose(ga.cfg.gene_ranges)
+        population = ga.quantize(warm_rng.uniform(lo, hi, designs.shape)) if warm else designs
         s = _chunk_seed(seed, chunk)
         torch.manual_seed(s)
         env.seed(s)

@@ -24,24 +24,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from serl_codesign.evolution import history_fit  # noqa: E402
+from serl_codesign.evolution import HISTORY_REQUIRED, design_bounds, history_fit  # noqa: E402
 
 __all__ = ["HISTORY_COLUMNS", "HistoryData", "plot_history", "plot_sweep", "read_history"]
 
-HISTORY_COLUMNS = (
-    "iteration",
-    "env_steps",
-    "wall_time_s",
-    "mean_reward",
-    "max_fitness",
-    "best_thigh_m",
-    "best_shin_m",
-    "mean_thigh_m",
-    "mean_shin_m",
-    "reward_var",
-    "designs",
-    "rewards",
-)
+HISTORY_COLUMNS = HISTORY_REQUIRED  # what read_history needs (evolution.HISTORY_FIELDS)
 _DPI = 120
 
 
@@ -130,7 +117,8 @@ def _plot_answers(ax: plt.Axes, fig: plt.Figure, h: HistoryData, answers: dict[s
         fig.colorbar(sc, ax=ax, label="reward - generation mean")
     surf = hf.get("surface")
     if surf:
-        t = np.linspace(0.20, 0.40, 81)
+        (lo, hi), _ = design_bounds()
+        t = np.linspace(lo, hi, 81)
         tt, ss = np.meshgrid(t, t, indexing="ij")
         u, v = (tt - surf["center_m"]) / surf["scale_m"], (ss - surf["center_m"]) / surf["scale_m"]
         c = surf["coef"]

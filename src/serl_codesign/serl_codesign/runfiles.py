@@ -26,7 +26,8 @@ MAX_JSON_BYTES = 64 << 20
 # other string in it must be a plain word (elu, mse, policy, ...).
 ALLOWED_CLASS_NAMES = frozenset({
     "PPO", "MLPModel", "RNNModel", "GaussianDistribution", "serl_codesign.teacher:TeacherModel",
-    "serl_codesign.student:StudentModel", "serl_codesign.distill:EstimatorDistillation"})
+    "serl_codesign.teacher:SerlPPO", "serl_codesign.student:StudentModel",
+    "serl_codesign.distill:EstimatorDistillation"})
 PLAIN_WORD = re.compile(r"[A-Za-z0-9_\-]{0,64}")
 # Written by `serl evolve` before checkpoints held lists only: its population as an ndarray.
 # These rebuild a numeric array and nothing else (an object array's items would still pass

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import torch
+
 from serl_codesign.env import EnvConfig, SerlEnv
 from serl_codesign.tasks import make_task
 from wow_orin_policy.observation import OBS_DIM

@@ -2,9 +2,10 @@
 a student without them, and the deployable copy that goes into a bundle."""
 
 import torch
+from tensordict import TensorDict
+
 from serl_codesign.distill import VELOCITY_SCALE, load_widened
 from serl_codesign.student import StudentModel
-from tensordict import TensorDict
 from wow_orin_policy.observation import OBS_DIM
 
 GROUPS = {"student": ["policy"]}
@@ -131,6 +132,7 @@ def test_finetune_actor_with_the_copied_head_acts_like_the_student():
     as the distilled student does, step by step."""
     import numpy as np
     from rsl_rl.models import MLPModel
+
     from serl_codesign.env import EnvConfig, SerlEnv
     from serl_codesign.finetune import LATENT, FrozenFeatureEnv
     from serl_codesign.tasks import make_task

@@ -39,10 +39,10 @@ def test_demo_lockstep_reports_json(ros_env, tmp_path) -> None:
     b = _bundle(tmp_path / "b")
     png = tmp_path / "v.png"
     r = subprocess.run([str(DEMO), "--bundle", str(b), "--duration", "2", "--lockstep", "--json",
-                        "--plot", str(png), "--domain-id", ros_env["ROS_DOMAIN_ID"]], capture_output=True, text=True,
-                       timeout=300, env=ros_env)
+                        "--plot", str(png)], capture_output=True, text=True, timeout=300, env=ros_env)
     assert r.returncode == 0, r.stdout + r.stderr
     report = json.loads(r.stdout.strip().splitlines()[-1])
+    assert report["ros_domain_id"] == int(ros_env["ROS_DOMAIN_ID"])  # the exported domain, honoured
     for k in ("distance_m", "tracking_error_mps", "falls", "cot"):
         assert k in report, report
     assert report["sim_time_s"] >= 1.9 and png.stat().st_size > 0

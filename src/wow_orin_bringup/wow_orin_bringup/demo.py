@@ -1,7 +1,7 @@
 """`wow-orin-demo`: sim2sim through ROS 2, the README's main job.
 
 Starts the installed sim node and policy node as separate processes talking over DDS (own
-ROS_DOMAIN_ID, discovery on localhost unless the user set it), drives a /cmd_vel profile
+ROS_DOMAIN_ID: the exported one, else its own; discovery on localhost unless the user set it), drives a /cmd_vel profile
 on sim time (stand, ramp up to `--speed`, hold, turn, ramp down, stand), records the sim's
 ground-truth /odom and /joint_states, and reports: distance_m (pelvis path length),
 tracking_error_mps (mean |commanded - achieved| body xy velocity, after the start-up
@@ -85,8 +85,13 @@ def profile(t: float, duration: float, speed: float, yaw_rate: float) -> tuple[f
 
 
 def ros_env(domain: int | None) -> dict[str, str]:
+    """The nodes' environment: `--domain-id`, else the user's exported ROS_DOMAIN_ID (so rqt or
+    Foxglove on that domain sees the demo), else one of the demo's own."""
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    exported = env.get("ROS_DOMAIN_ID", "").strip()
+    if domain is None and exported.isdigit() and int(exported) <= 232:
+        domain = int(exported)
     # 220-231: valid Fast DDS domains outside the tests' ranges and the ephemeral ports.
     env["ROS_DOMAIN_ID"] = str(domain if domain is not None else 220 + os.getpid() % 12)
     env["PYTHONUNBUFFERED"] = "1"
@@ -188,7 +193,7 @@ def metrics(rec, mass: float, settle_s: float) -> dict:
            if pairs else None)
     return {"distance_m": float(step.sum()), "tracking_error_mps": float(np.mean(err[m])) if m.any() else None,
             "falls": falls, "cot": cot, "mean_walking_speed_mps": v, "estimator_rmse_mps": est,
-            "sim_time_s": float(t[-1]), "mass_kg": mass}
+            "sim_time_s": float(t[-1]), "mass_kg": mass, "ros_domain_id": int(os.environ["ROS_DOMAIN_ID"])}
 
 
 def plot(rec, path: Path) -> None:

@@ -10,11 +10,11 @@ import xml.etree.ElementTree as ET
 import mujoco
 import numpy as np
 import pytest
+
+from wow_orin_description import load_robot
 from wow_orin_description.mjcf import ModelOptions, build_mjcf
 from wow_orin_description.summary import design_summary
 from wow_orin_description.urdf import build_urdf
-
-from wow_orin_description import load_robot
 
 SPEC = load_robot()
 NOMINAL = (SPEC.nominal_thigh, SPEC.nominal_shin)

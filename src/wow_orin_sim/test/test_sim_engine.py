@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from wow_orin_sim.config import EngineConfig, PushConfig, RandomizationConfig
 from wow_orin_sim.engine import BatchedEngine
 

@@ -8,6 +8,7 @@ import time
 
 import numpy as np
 from sim_test_client import SPEC, Client, _start, _stop
+
 from wow_orin_sim.sim_node import read_bundle
 
 
