@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-RECORD = ROOT / "install/wow_orin_bringup/lib/wow_orin_bringup/record"
+RECORD = ROOT / "install/wow_orin_bag/lib/wow_orin_bag/record"
 
 
 def publisher(rate: float, seconds: float, qos_name: str) -> int:

@@ -29,6 +29,6 @@ colcon build --symlink-install --event-handlers console_direct- summary- >"$log"
 mkdir -p install/bin
 find install/bin -type l -delete
 for exe in install/*/lib/*/*-* install/*/lib/*/serl; do
-  [ -x "$exe" ] && ln -sf "$root/$exe" "install/bin/$(basename "$exe")"
+  [ -f "$exe" ] && [ -x "$exe" ] && ln -sf "$root/$exe" "install/bin/$(basename "$exe")"
 done
 true

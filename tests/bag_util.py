@@ -17,7 +17,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 TESTS = Path(__file__).resolve().parent
-BIN = ROOT / "install" / "wow_orin_bringup" / "lib" / "wow_orin_bringup"
+BIN = ROOT / "install" / "wow_orin_bag" / "lib" / "wow_orin_bag"
 
 
 # Domain ids of the bag tests: in the upper valid block (215-232), away from the 1-100 that
@@ -94,8 +94,7 @@ def good_bag(path: Path, n: int = 60, compression: str = "zstd", chunk_bytes: in
     """A complete bag of n JointState + n Imu messages (several chunks), closed."""
     from bag_messages import FACTORIES
     from rclpy.serialization import serialize_message
-
-    from wow_orin_bringup.bag_writer import BagWriter
+    from wow_orin_bag.bag_writer import BagWriter
 
     bag = BagWriter(path, compression=compression, chunk_bytes=chunk_bytes)
     bag.add_topic("/joint_states", "sensor_msgs/msg/JointState", [])

@@ -16,11 +16,10 @@ from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 from mcap.writer import Writer
 from rclpy.serialization import serialize_message
-
-from wow_orin_bringup.bag_reader import Bag
-from wow_orin_bringup.bag_writer import BagWriter
-from wow_orin_bringup.msgdefs import SEPARATOR, message_definition
-from wow_orin_bringup.rosargs import split_ros_args
+from wow_orin_bag.bag_reader import Bag
+from wow_orin_bag.bag_writer import BagWriter
+from wow_orin_bag.msgdefs import SEPARATOR, message_definition
+from wow_orin_bag.rosargs import split_ros_args
 
 PKG = ROOT / "src" / "wow_orin_bringup"
 TYPES = ["sensor_msgs/msg/JointState", "sensor_msgs/msg/Imu", "nav_msgs/msg/Odometry",
@@ -232,8 +231,8 @@ def _launch_nodes(path: Path) -> list[tuple[str, str]]:
 
 
 @pytest.mark.parametrize("launch_file,expected", [
-    ("sim.launch.py", {"wow_orin_sim", "wow_orin_policy", "wow_orin_bringup"}),
-    ("robot.launch.py", {"wow_orin_hw", "wow_orin_policy", "wow_orin_bringup"}),
+    ("sim.launch.py", {"wow_orin_sim", "wow_orin_policy", "wow_orin_bag"}),
+    ("robot.launch.py", {"wow_orin_hw", "wow_orin_policy", "wow_orin_bag"}),
 ])
 def test_launch_files_reference_real_executables(launch_file, expected):
     path = PKG / "launch" / launch_file

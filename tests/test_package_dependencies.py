@@ -25,6 +25,7 @@ DEPENDENCIES: dict[str, tuple[str | None, str]] = {
     "zstandard": ("python3-zstandard", "zstandard"),
     "lz4": ("python3-lz4", "lz4"),
     "psutil": ("python3-psutil", "psutil"),
+    "PIL": ("python3-pil", "pillow"),
     "mujoco": ("python3-mujoco-pip", "mujoco"),
     "torch": (None, "torch"),  # the pinned CPU build of requirements.txt, not a distribution's
     "rsl_rl": (None, "rsl-rl-lib"),

@@ -3,10 +3,13 @@
 <package format="3">
   <name>wow_orin_bringup</name>
   <version>0.1.0</version>
-  <description>Wow Orin bringup: MCAP bag record/replay/info tools, launch files and node parameters.</description>
+  <description>Wow Orin bringup: launch files, node parameters, the ROS demo (wow-orin-demo) and the ROS-free player (wow-orin-play).</description>
   <maintainer email="dev@wow-orin.org">Wow Orin developers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>wow_orin_bag</exec_depend>
+  <exec_depend>python3-mujoco-pip</exec_depend>
+  <!-- pip: torch -->
   <exec_depend>wow_orin_runtime</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
@@ -21,9 +24,6 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-zstandard</exec_depend>
-  <exec_depend>python3-lz4</exec_depend>
-  <!-- pip: mcap -->
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

@@ -18,9 +18,6 @@ setup(
     zip_safe=True,
     entry_points={
         "console_scripts": [
-            "record = wow_orin_bringup.entry:record",
-            "replay = wow_orin_bringup.entry:replay",
-            "info = wow_orin_bringup.entry:info",
             "wow-orin-demo = wow_orin_bringup.entry:demo",
             "wow-orin-play = wow_orin_bringup.play:main",
         ],

@@ -25,7 +25,7 @@ def generate_launch_description() -> LaunchDescription:
         Node(package="wow_orin_policy", executable="policy_node", name="policy_node",
              output="screen",
              parameters=[os.path.join(config, "policy.yaml"), {"bundle": bundle}]),
-        Node(package="wow_orin_bringup", executable="record", name="recorder", output="screen",
+        Node(package="wow_orin_bag", executable="record", name="recorder", output="screen",
              arguments=["-o", LaunchConfiguration("bag"), "/joint_states", "/imu/data",
                         "/joint_commands", "/cmd_vel", "/odom/estimate", "/diagnostics"],
              condition=IfCondition(LaunchConfiguration("record"))),

@@ -24,7 +24,7 @@ from mcap.writer import CompressionType, IndexType, Writer
 
 from .msgdefs import message_definition
 
-LIBRARY = "wow_orin_bringup/0.1.0 (mcap-python)"
+LIBRARY = "wow_orin_bag/0.1.0 (mcap-python)"
 ROSBAG2_VERSION = 9
 COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                 "none": CompressionType.NONE}

@@ -1,4 +1,4 @@
-"""`ros2 run wow_orin_bringup replay NAME`: publish a bag's messages with their original timing.
+"""`wow-orin-bag play NAME` (= `ros2 run wow_orin_bag replay NAME`): publish a bag with its timing.
 
 Messages are published as the recorded CDR bytes (never deserialized), on a schedule taken
 from their log times: `--rate` scales it, `--start`/`--duration` cut a window, `--loop`

@@ -1,4 +1,4 @@
-"""`ros2 run wow_orin_bringup record -o NAME [TOPIC ...] [--all]`: record topics to an MCAP bag.
+"""`wow-orin-bag record -o NAME [TOPIC ...] [--all]` (= `ros2 run wow_orin_bag record`): record to MCAP.
 
 Why not rclpy's executor: one Python callback per message tops out far below the sensor
 rates we record. Subscriptions here are raw (CDR bytes, never deserialized) and are drained

@@ -1,4 +1,4 @@
-"""`ros2 run wow_orin_bringup info NAME`: what `ros2 bag info` prints, without rosbag2."""
+"""`wow-orin-bag info NAME` (or `ros2 run wow_orin_bag info NAME`): what `ros2 bag info` prints, without rosbag2."""
 
 from __future__ import annotations
 
