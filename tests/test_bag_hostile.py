@@ -16,9 +16,8 @@ import yaml
 from bag_util import BIN, cli, good_bag
 from mcap.reader import make_reader
 from mcap.writer import Writer
-
-from wow_orin_bringup.bag_reader import Bag, BagError
-from wow_orin_bringup.msgdefs import MsgDefError, import_message_class
+from wow_orin_bag.bag_reader import Bag, BagError
+from wow_orin_bag.msgdefs import MsgDefError, import_message_class
 
 ZEN = "Beautiful is better than ugly"  # what `import this` prints
 
@@ -342,7 +341,7 @@ def test_failed_metadata_write_leaves_no_tmp_file(tmp_path):
     caller, metadata.yaml keeps its last complete version, and no .tmp file stays behind."""
     code = """
 import errno, resource, signal, sys
-from wow_orin_bringup.bag_writer import BagWriter
+from wow_orin_bag.bag_writer import BagWriter
 bag = BagWriter(sys.argv[1])
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
 resource.setrlimit(resource.RLIMIT_FSIZE, (4096, 4096))
