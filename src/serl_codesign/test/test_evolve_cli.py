@@ -202,7 +202,7 @@ def test_distill_and_bundle(uninterrupted: Path, tmp_path: Path):
     p = _serl("finetune", "--run", str(uninterrupted), "--init-from", str(uninterrupted / "distill" / "student.pt"),
               "--iterations", "0", "--out", str(tmp_path / "ft0"))
     _, stderr = p.communicate(timeout=600)
-    assert p.returncode == 2 and "--iterations must be >= 1" in stderr
+    assert p.returncode == 2 and "argument --iterations: must be an integer in [1, " in stderr, stderr
     p = _serl("distill", "--run", str(uninterrupted), "--iterations", "0")
     _, stderr = p.communicate(timeout=600)
     assert p.returncode == 2 and "--iterations must be > 0, or 0 with --init-from" in stderr
