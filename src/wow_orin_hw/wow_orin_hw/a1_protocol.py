@@ -116,8 +116,6 @@ _crc32 = binascii.crc32
 _CMD_HEAD = _CMD  # pack_into target layout, 30 bytes, then the CRC at offset 30
 _CMD_CRC_AT = 30
 _U32 = struct.Struct("<I")
-# The fields the driver needs from a reply: id, mode, temperature, MError, T, W, Pos.
-_FB_HOT = struct.Struct("<2xBxBxbB4xhh4x2x4x4xi")
 
 
 class CommandEncoder:
@@ -180,11 +178,6 @@ class FeedbackChecker:
         wb[72:] = t[74:78]
         self._words.byteswap()
         return _crc32(wb) == _CRC_OK
-
-    @staticmethod
-    def hot_fields(data: bytes | bytearray) -> tuple[int, int, int, int, int, int, int]:
-        """(motor_id, mode, temperature, error, t_raw, w_raw, pos_raw) of a checked reply."""
-        return _FB_HOT.unpack_from(data)
 
 
 def feedback_from_checked(data: bytes | bytearray, offset: int = 0) -> MotorFeedback:

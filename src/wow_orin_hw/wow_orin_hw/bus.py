@@ -43,7 +43,6 @@ CRC = "crc_error"
 HEADER_ERR = "header_error"
 ID_MISMATCH = "id_mismatch"
 IO_ERROR = "io_error"
-FAILURES = (TIMEOUT, SHORT, CRC, HEADER_ERR, ID_MISMATCH, IO_ERROR)
 
 
 @dataclass(slots=True)

@@ -314,11 +314,6 @@ class BatchedEngine:
     def get_state(self) -> np.ndarray:
         return self._state.copy()
 
-    def set_state(self, state: np.ndarray) -> None:
-        self._state[:] = state
-        self._sens[:] = self._sensors_at(np.arange(self.n))
-        self._readouts = None
-
     # -- actions and perturbations --------------------------------------------------------
     def apply_force(self, ids: np.ndarray, force: np.ndarray, duration_s: float) -> None:
         """A force (world frame, N) on the pelvis of robots `ids` for `duration_s`."""
