@@ -55,7 +55,7 @@ from safetensors.torch import save as save_safetensors
 
 from wow_orin_description import load_robot
 from wow_orin_description.mjcf import build_mjcf
-from wow_orin_description.robot import DesignError, check_design
+from wow_orin_description.robot import DesignError, RobotSpec, check_design
 from wow_orin_description.urdf import build_urdf
 from wow_orin_policy.networks import ACTION_DIM, VELOCITY_DIM, DeployableStudent, StudentLayout, student_from_weights
 from wow_orin_policy.observation import OBS_DIM, ObservationConfig
@@ -408,6 +408,22 @@ def _yaml_error(e: Exception) -> str:
 
 
 def _read_policy(root: Path, thigh: float, shin: float) -> dict:
+    """policy.yaml, every field checked in file order; the first problem is one BundleError."""
+    p = _policy_mapping(root)
+    spec = load_robot()
+    out: dict[str, Any] = {"joint_names": _policy_joint_names(root, p, spec),
+                           "default_pose": _policy_default_pose(root, p, spec, thigh, shin)}
+    out.update(_policy_actions(root, p, spec.num_joints))
+    out["observation"] = _policy_observation(root, p)
+    out["layout"] = _policy_student_layout(root, p)
+    out["estimator"] = _policy_estimator(root, p)
+    out["commands"] = _policy_commands(root, p)
+    out["raw"] = p
+    return out
+
+
+def _policy_mapping(root: Path) -> dict:
+    """policy.yaml parsed (no aliases, bounded nesting) and of this software's format."""
     text = _read_text(root, POLICY_FILE, MAX_POLICY_BYTES)
     try:
         p = yaml.load(text, Loader=_BundleYamlLoader)  # noqa: S506 - a SafeLoader subclass
@@ -420,7 +436,11 @@ def _read_policy(root: Path, thigh: float, shin: float) -> dict:
         hint = (" (format 1 ran a TorchScript student.pt, which is code; rebuild the bundle with `serl bundle`)"
                 if v == 1 else "")
         raise _err(root, POLICY_FILE, "format_version", f"is {_show(v)}, this software reads {FORMAT_VERSION}{hint}")
-    spec = load_robot()
+    return p
+
+
+def _policy_joint_names(root: Path, p: dict, spec: RobotSpec) -> list[str]:
+    """joint_names: the joint table's names, in its order."""
     names = p.get("joint_names")
     if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
         raise _err(root, POLICY_FILE, "joint_names", f"must be a list of joint names, got {_show(names)}")
@@ -430,13 +450,23 @@ def _read_policy(root: Path, thigh: float, shin: float) -> dict:
     if names != spec.joint_names:
         raise _err(root, POLICY_FILE, "joint_names",
                    f"{_show(names)} differ from the joint table (names and order) {spec.joint_names}")
-    n = spec.num_joints
-    pose = _vector(root, POLICY_FILE, p, "default_pose", n)
+    return names
+
+
+def _policy_default_pose(root: Path, p: dict, spec: RobotSpec, thigh: float, shin: float) -> np.ndarray:
+    """default_pose: the description's standing pose for the bundle's design."""
+    pose = _vector(root, POLICY_FILE, p, "default_pose", spec.num_joints)
     want = np.asarray(spec.default_pose(thigh, shin))
     if np.abs(pose - want).max() > POSE_TOLERANCE:
         raise _err(root, POLICY_FILE, "default_pose",
                    f"is not the standing pose of design {thigh}/{shin} ({[round(x, 4) for x in want.tolist()]})")
-    out: dict[str, Any] = {"joint_names": names, "default_pose": pose}
+    return pose
+
+
+def _policy_actions(root: Path, p: dict, n: int) -> dict[str, Any]:
+    """action_scale, action_clip, control_dt, kp and kd within LIMITS; the largest target
+    offset from the default pose (scale x clip) bounded too."""
+    out: dict[str, Any] = {}
     for k in ("action_scale", "action_clip", "control_dt"):
         out[k] = _number(root, POLICY_FILE, p, k, LIMITS[k])
     offset = out["action_scale"] * out["action_clip"]
@@ -445,7 +475,11 @@ def _read_policy(root: Path, thigh: float, shin: float) -> dict:
                    f"{offset:.3g} rad from the default pose, more than {LIMITS['max_target_offset'][1]:.3g}")
     out["kp"] = _vector(root, POLICY_FILE, p, "kp", n, LIMITS["kp"])
     out["kd"] = _vector(root, POLICY_FILE, p, "kd", n, LIMITS["kd"])
+    return out
 
+
+def _policy_observation(root: Path, p: dict) -> ObservationConfig:
+    """observation: an ObservationConfig of this software's size, without unknown keys."""
     o = p.get("observation")
     if not isinstance(o, dict):
         raise _err(root, POLICY_FILE, "observation", f"must be a mapping (ObservationConfig), got {_show(o)}")
@@ -455,10 +489,14 @@ def _read_policy(root: Path, thigh: float, shin: float) -> dict:
     if unknown:
         raise _err(root, POLICY_FILE, "observation", f"unknown keys {_show(sorted(unknown))}")
     try:
-        out["observation"] = ObservationConfig.from_dict(o)
+        return ObservationConfig.from_dict(o)
     except (ValueError, TypeError, KeyError) as e:
         raise _err(root, POLICY_FILE, "observation", _show(str(e))[1:-1]) from None
 
+
+def _policy_student_layout(root: Path, p: dict) -> StudentLayout:
+    """student: the weights-only file, this software's input and outputs, and the layout the
+    runtime builds its network from."""
     s = p.get("student")
     if not isinstance(s, dict):
         raise _err(root, POLICY_FILE, "student", f"must be a mapping, got {_show(s)}")
@@ -478,17 +516,24 @@ def _read_policy(root: Path, thigh: float, shin: float) -> dict:
         raise _err(root, POLICY_FILE, "student.layout", str(e)) from None
     if layout.obs_dim != OBS_DIM:
         raise _err(root, POLICY_FILE, "student.layout.obs_dim", f"is {layout.obs_dim}, the observation has {OBS_DIM}")
-    out["layout"] = layout
+    return layout
 
+
+def _policy_estimator(root: Path, p: dict) -> dict[str, Any]:
+    """estimator: the Kalman velocity filter's noise levels within LIMITS."""
     est = p.get("estimator")
     if not isinstance(est, dict):
         raise _err(root, POLICY_FILE, "estimator", f"must be a mapping, got {_show(est)}")
     if est.get("type") != "kalman":
         raise _err(root, POLICY_FILE, "estimator.type", f"must be 'kalman', got {_show(est.get('type'))}")
-    out["estimator"] = {"type": "kalman"}
+    out: dict[str, Any] = {"type": "kalman"}
     for k in ("process_noise_acc", "measurement_noise_vel", "initial_std"):
-        out["estimator"][k] = _number(root, POLICY_FILE, est, k, LIMITS[k], label=f"estimator.{k}")
+        out[k] = _number(root, POLICY_FILE, est, k, LIMITS[k], label=f"estimator.{k}")
+    return out
 
+
+def _policy_commands(root: Path, p: dict) -> dict[str, tuple[float, float]]:
+    """commands (optional): the trained cmd_vel ranges, each [lo, hi] within LIMITS."""
     cmds: dict[str, tuple[float, float]] = {}
     raw = p.get("commands", {}) or {}
     if not isinstance(raw, dict):
@@ -505,9 +550,7 @@ def _read_policy(root: Path, thigh: float, shin: float) -> dict:
             raise _err(root, POLICY_FILE, f"commands.{k}",
                        f"{_show(v)} is outside the plausible range [{lo:g}, {hi:g}]")
         cmds[k] = (float(v[0]), float(v[1]))
-    out["commands"] = cmds
-    out["raw"] = p
-    return out
+    return cmds
 
 
 def _load_student(root: Path, layout: StudentLayout) -> DeployableStudent:
