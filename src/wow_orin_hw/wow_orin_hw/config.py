@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import reprlib
+import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -137,8 +138,32 @@ def _get(d: dict, key: str, kind: type, default: Any, source: str, where: str) -
 
 
 _REQUIRED = object()
+
+
+def _field_specs(cls: type, skip: tuple[str, ...] = ()) -> tuple[tuple[str, type, Any], ...]:
+    """(name, type, default) of each field of dataclass `cls` in declaration order; a field
+    without a default is required. The YAML's types and defaults are the dataclass's own."""
+    hints = typing.get_type_hints(cls)
+    return tuple((f.name, hints[f.name], _REQUIRED if f.default is dataclasses.MISSING else f.default)
+                 for f in dataclasses.fields(cls) if f.name not in skip)
+
+
 _BUS_KEYS = {f.name for f in dataclasses.fields(BusConfig)}
-_MOTOR_KEYS = {f.name for f in dataclasses.fields(MotorConfig)}
+_BUS_OPTIONS = _field_specs(BusConfig, skip=("name", "transport", "motors"))
+_MOTOR_FIELDS = _field_specs(MotorConfig)
+_MOTOR_KEYS = {name for name, _, _ in _MOTOR_FIELDS}
+
+
+def _read_fields(d: dict, specs: tuple[tuple[str, type, Any], ...], source: str, where: str) -> dict[str, Any]:
+    return {name: _get(d, name, kind, default, source, where) for name, kind, default in specs}
+
+
+def _check_mapping(d: Any, allowed: set[str], source: str, where: str) -> None:
+    if not isinstance(d, dict):
+        raise _err(source, where, "expected a mapping")
+    unknown = set(d) - allowed
+    if unknown:
+        raise _err(source, where, f"unknown field(s) {_r(sorted(map(str, unknown)))}")
 
 
 def parse_bus_map(raw: Any, source: str = "<dict>", spec: RobotSpec | None = None) -> BusMap:
@@ -147,84 +172,9 @@ def parse_bus_map(raw: Any, source: str = "<dict>", spec: RobotSpec | None = Non
     if not isinstance(raw, dict) or not isinstance(raw.get("buses"), list) or not raw["buses"]:
         raise _err(source, "buses", "expected a non-empty list of buses")
     buses: list[BusConfig] = []
-    seen_joints: dict[str, str] = {}
-    names: set[str] = set()
+    seen_joints: dict[str, str] = {}  # joint -> the bus that drives it
     for i, b in enumerate(raw["buses"]):
-        where = f"buses[{i}]"
-        if not isinstance(b, dict):
-            raise _err(source, where, "expected a mapping")
-        unknown = set(b) - _BUS_KEYS
-        if unknown:
-            raise _err(source, where, f"unknown field(s) {_r(sorted(map(str, unknown)))}")
-        name = _get(b, "name", str, _REQUIRED, source, where)
-        where = f"buses[{i}] ({_r(name)})"
-        if name in names:
-            raise _err(source, where, "duplicate bus name")
-        names.add(name)
-        transport = _get(b, "transport", str, _REQUIRED, source, where)
-        if transport not in TRANSPORTS:
-            raise _err(source, f"{where}.transport", f"{_r(transport)} not one of {TRANSPORTS}")
-        kw: dict[str, Any] = {
-            "port": _get(b, "port", str, "", source, where),
-            "baudrate": _get(b, "baudrate", int, DEFAULT_BAUD, source, where),
-            "interface": _get(b, "interface", str, "socketcan", source, where),
-            "channel": _get(b, "channel", str, "", source, where),
-            "fd": _get(b, "fd", bool, False, source, where),
-            "tx_id": _get(b, "tx_id", int, 0x140, source, where),
-            "rx_id": _get(b, "rx_id", int, 0x141, source, where),
-            "reply_timeout_s": _get(b, "reply_timeout_s", float, 0.002, source, where),
-            "retries": _get(b, "retries", int, 1, source, where),
-        }
-        if transport == "serial" and not kw["port"]:
-            raise _err(source, f"{where}.port", "a serial bus needs a port")
-        if transport == "can" and not kw["channel"]:
-            raise _err(source, f"{where}.channel", "a CAN bus needs a channel")
-        for k in ("tx_id", "rx_id"):
-            if not 0 <= kw[k] <= 0x7FF:
-                raise _err(source, f"{where}.{k}", f"11-bit CAN id expected, got {_r(kw[k])}")
-        if kw["tx_id"] == kw["rx_id"]:
-            raise _err(source, where, "tx_id and rx_id must differ")
-        if not 0 < kw["reply_timeout_s"] <= 1.0:
-            raise _err(source, f"{where}.reply_timeout_s", "must be in (0, 1] s")
-        if not 0 <= kw["retries"] <= 5:
-            raise _err(source, f"{where}.retries", "must be in 0..5")
-        if kw["baudrate"] <= 0:
-            raise _err(source, f"{where}.baudrate", "must be positive")
-        motors_raw = b.get("motors")
-        if not isinstance(motors_raw, list) or not motors_raw:
-            raise _err(source, f"{where}.motors", "expected a non-empty list")
-        if len(motors_raw) > MAX_MOTORS_PER_BUS:
-            raise _err(source, f"{where}.motors",
-                       f"{len(motors_raw)} motors; an A1 bus carries at most 3")
-        motors: list[MotorConfig] = []
-        for j, m in enumerate(motors_raw):
-            mw = f"{where}.motors[{j}]"
-            if not isinstance(m, dict):
-                raise _err(source, mw, "expected a mapping")
-            unknown = set(m) - _MOTOR_KEYS
-            if unknown:
-                raise _err(source, mw, f"unknown field(s) {_r(sorted(map(str, unknown)))}")
-            mc = MotorConfig(
-                id=_get(m, "id", int, _REQUIRED, source, mw),
-                joint=_get(m, "joint", str, _REQUIRED, source, mw),
-                direction=_get(m, "direction", int, 1, source, mw),
-                offset=_get(m, "offset", float, 0.0, source, mw),
-            )
-            if mc.id not in MOTOR_IDS:
-                raise _err(source, f"{mw}.id", f"{_r(mc.id)} not one of {MOTOR_IDS}")
-            if any(o.id == mc.id for o in motors):
-                raise _err(source, f"{mw}.id", f"duplicate motor id {mc.id} on this bus")
-            if mc.joint not in spec.joint_names:
-                raise _err(source, f"{mw}.joint",
-                           f"{_r(mc.joint)} is not an actuated joint {spec.joint_names}")
-            if mc.joint in seen_joints:
-                raise _err(source, f"{mw}.joint",
-                           f"{mc.joint} already mapped on {_r(seen_joints[mc.joint])}")
-            if mc.direction not in (1, -1):
-                raise _err(source, f"{mw}.direction", f"must be 1 or -1, got {_r(mc.direction)}")
-            seen_joints[mc.joint] = name
-            motors.append(mc)
-        buses.append(BusConfig(name=name, transport=transport, motors=tuple(motors), **kw))
+        buses.append(_parse_bus(b, f"buses[{i}]", {x.name for x in buses}, seen_joints, source, spec))
     missing = [j for j in spec.joint_names if j not in seen_joints]
     if missing:
         raise _err(source, "buses", f"joints without a motor: {missing}")
@@ -233,6 +183,78 @@ def parse_bus_map(raw: Any, source: str = "<dict>", spec: RobotSpec | None = Non
         raise _err(source, "polling", f"{_r(polling)} not one of {POLLING}")
     extra = {k: v for k, v in raw.items() if k not in ("buses", "polling")}
     return BusMap(buses=tuple(buses), source=source, polling=polling, extra=extra)
+
+
+def _parse_bus(b: Any, where: str, taken: set[str], seen_joints: dict[str, str], source: str,
+               spec: RobotSpec) -> BusConfig:
+    """One entry of `buses`; `taken` holds the names of the buses before it."""
+    _check_mapping(b, _BUS_KEYS, source, where)
+    name = _get(b, "name", str, _REQUIRED, source, where)
+    where = f"{where} ({_r(name)})"
+    if name in taken:
+        raise _err(source, where, "duplicate bus name")
+    transport = _get(b, "transport", str, _REQUIRED, source, where)
+    if transport not in TRANSPORTS:
+        raise _err(source, f"{where}.transport", f"{_r(transport)} not one of {TRANSPORTS}")
+    options = _read_fields(b, _BUS_OPTIONS, source, where)
+    _check_bus_options(options, transport, source, where)
+    motors = _parse_motors(b.get("motors"), name, seen_joints, source, where, spec)
+    return BusConfig(name=name, transport=transport, motors=motors, **options)
+
+
+def _check_bus_options(kw: dict[str, Any], transport: str, source: str, where: str) -> None:
+    """The port or channel the transport needs, and the bounds of the link settings."""
+    if transport == "serial" and not kw["port"]:
+        raise _err(source, f"{where}.port", "a serial bus needs a port")
+    if transport == "can" and not kw["channel"]:
+        raise _err(source, f"{where}.channel", "a CAN bus needs a channel")
+    for k in ("tx_id", "rx_id"):
+        if not 0 <= kw[k] <= 0x7FF:
+            raise _err(source, f"{where}.{k}", f"11-bit CAN id expected, got {_r(kw[k])}")
+    if kw["tx_id"] == kw["rx_id"]:
+        raise _err(source, where, "tx_id and rx_id must differ")
+    if not 0 < kw["reply_timeout_s"] <= 1.0:
+        raise _err(source, f"{where}.reply_timeout_s", "must be in (0, 1] s")
+    if not 0 <= kw["retries"] <= 5:
+        raise _err(source, f"{where}.retries", "must be in 0..5")
+    if kw["baudrate"] <= 0:
+        raise _err(source, f"{where}.baudrate", "must be positive")
+
+
+def _parse_motors(motors_raw: Any, bus: str, seen_joints: dict[str, str], source: str, where: str,
+                  spec: RobotSpec) -> tuple[MotorConfig, ...]:
+    """A bus's `motors` list (1 to 3 A1 motors); records each joint in `seen_joints`."""
+    if not isinstance(motors_raw, list) or not motors_raw:
+        raise _err(source, f"{where}.motors", "expected a non-empty list")
+    if len(motors_raw) > MAX_MOTORS_PER_BUS:
+        raise _err(source, f"{where}.motors",
+                   f"{len(motors_raw)} motors; an A1 bus carries at most 3")
+    motors: list[MotorConfig] = []
+    for j, m in enumerate(motors_raw):
+        mc = _parse_motor(m, f"{where}.motors[{j}]", {o.id for o in motors}, seen_joints, source, spec)
+        seen_joints[mc.joint] = bus
+        motors.append(mc)
+    return tuple(motors)
+
+
+def _parse_motor(m: Any, mw: str, ids_on_bus: set[int], seen_joints: dict[str, str], source: str,
+                 spec: RobotSpec) -> MotorConfig:
+    """One motor: an A1 id not yet on this bus, an actuated joint no bus drives yet."""
+    _check_mapping(m, _MOTOR_KEYS, source, mw)
+    mc = MotorConfig(**_read_fields(m, _MOTOR_FIELDS, source, mw))
+    if mc.id not in MOTOR_IDS:
+        raise _err(source, f"{mw}.id", f"{_r(mc.id)} not one of {MOTOR_IDS}")
+    if mc.id in ids_on_bus:
+        raise _err(source, f"{mw}.id", f"duplicate motor id {mc.id} on this bus")
+    if mc.joint not in spec.joint_names:
+        raise _err(source, f"{mw}.joint",
+                   f"{_r(mc.joint)} is not an actuated joint {spec.joint_names}")
+    if mc.joint in seen_joints:
+        raise _err(source, f"{mw}.joint",
+                   f"{mc.joint} already mapped on {_r(seen_joints[mc.joint])}")
+    if mc.direction not in (1, -1):
+        raise _err(source, f"{mw}.direction", f"must be 1 or -1, got {_r(mc.direction)}")
+    return mc
 
 
 def load_bus_map(path: str | Path | None = None, spec: RobotSpec | None = None) -> BusMap:

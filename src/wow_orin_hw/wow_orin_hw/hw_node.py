@@ -41,7 +41,7 @@ from wow_orin_description.urdf import build_urdf
 from wow_orin_hw.a1_protocol import MODE_FOC, MODE_IDLE
 from wow_orin_hw.bus import IO_ERROR
 from wow_orin_hw.calibration import compute_offsets, write_offsets
-from wow_orin_hw.config import ConfigError, load_bus_map, load_offsets
+from wow_orin_hw.config import BusMap, ConfigError, load_bus_map, load_offsets
 from wow_orin_hw.driver import A1Driver
 from wow_orin_hw.entry import USAGE
 from wow_orin_hw.params import HwParams, clip
@@ -79,11 +79,25 @@ class HwNode(Node):
     def __init__(self) -> None:
         super().__init__("hw_node")
         self.spec = load_robot()
-        n = self.spec.num_joints
         self.params = self._read_parameters()  # checked before any port opens
         self.kp, self.kd = list(self.params.kp), list(self.params.kd)
         self.damping_kd = list(self.params.damping_kd)
         self.calibration_pose = list(self.params.calibration_pose)
+        self._init_safety()
+        busmap = self._open_hardware(self._bus_map())
+        self.fatal = ""  # set by the loop: the node cannot go on (HwFault)
+        self._cycle_errors = 0  # control cycles in a row that raised
+        self._init_command_state()
+        self._init_measurements()
+        self._init_ros_interfaces()
+        self.get_logger().info(
+            f"hw_node: {len(busmap.buses)} buses from {busmap.source}, "
+            f"{self.params.rate_hz:g} Hz, start mode {self.params.start_mode}, "
+            f"cpu_dma_latency {self.cpu_latency.status}")
+
+    # --- start-up ----------------------------------------------------------------------
+    def _init_safety(self) -> None:
+        """The safety state machine, and the soft start's state for start_mode active."""
         start = Mode(self.params.start_mode)
         self.safety = Safety(SafetyConfig(
             watchdog_timeout_s=self.params.watchdog_timeout_s,
@@ -100,12 +114,20 @@ class HwNode(Node):
         self._ramp = 1.0
         self._commanded = False  # a valid /joint_commands since the soft start began
         self.start_status = "measuring the pose" if start == Mode.ACTIVE else "none"
+
+    def _bus_map(self) -> BusMap:
+        """The bus map from bus_config, with the zero offsets of calibration_file if it exists."""
         busmap = load_bus_map(self.params.bus_config or None, self.spec)
         self.calibration_file = self.params.calibration_file
         cal = os.path.expanduser(self.calibration_file)
         if cal and os.path.isfile(cal):  # isfile: never raises on an odd path
             busmap = busmap.with_offsets(load_offsets(cal, self.spec))
             self.get_logger().info(f"zero offsets from {self.calibration_file}")
+        return busmap
+
+    def _open_hardware(self, busmap: BusMap) -> BusMap:
+        """The emulator (if asked for), the driver and the CPU latency hold; whatever opened
+        is closed again if the rest fails. Returns the bus map the driver uses."""
         self.emulator = None
         self.driver: A1Driver | None = None
         self.cpu_latency: CpuLatencyHold | None = None
@@ -121,9 +143,12 @@ class HwNode(Node):
         except BaseException:
             self._close_hardware()
             raise
-        self.fatal = ""  # set by the loop: the node cannot go on (HwFault)
-        self._cycle_errors = 0  # control cycles in a row that raised
+        return busmap
 
+    def _init_command_state(self) -> None:
+        """The targets (the default pose until the first /joint_commands) and the counts of
+        rejected commands and damping requests."""
+        n = self.spec.num_joints
         self.names = self.spec.joint_names
         self.index = {name: i for i, name in enumerate(self.names)}
         self.cmd_q = [j.default for j in self.spec.joints]
@@ -134,6 +159,10 @@ class HwNode(Node):
         self.last_reject = ""
         self.damping_requests = 0
         self.last_was_damping_request = False
+
+    def _init_measurements(self) -> None:
+        """Loop timing windows and the last feedback per motor (diagnostics, calibration)."""
+        n = self.spec.num_joints
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.loop_period: list[float] = []
         self.cycle_cpu: list[float] = []
@@ -143,9 +172,10 @@ class HwNode(Node):
         self.temperature = [NAN] * n
         self.merror = [0] * n
 
-        # The control loop is the main thread's (`run`): /joint_commands, services and
-        # diagnostics spin in the executor's thread, so a slow bus (timeouts) never keeps
-        # them waiting.
+    def _init_ros_interfaces(self) -> None:
+        """Publishers, the /joint_commands subscription, the services and the diagnostics
+        timer. The control loop is the main thread's (`run`): these spin in the executor's
+        thread, so a slow bus (timeouts) never keeps them waiting."""
         self._lock = threading.Lock()  # guards self.safety across those threads
         self.pub_js = self.create_publisher(JointState, "joint_states", qos_profile_sensor_data)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
@@ -165,10 +195,6 @@ class HwNode(Node):
         if self.params.diagnostics_rate_hz > 0:
             self.create_timer(1.0 / self.params.diagnostics_rate_hz, self.publish_diagnostics,
                               clock=self.steady)
-        self.get_logger().info(
-            f"hw_node: {len(busmap.buses)} buses from {busmap.source}, "
-            f"{self.params.rate_hz:g} Hz, start mode {self.params.start_mode}, "
-            f"cpu_dma_latency {self.cpu_latency.status}")
 
     # --- parameters --------------------------------------------------------------------
     def _read_parameters(self) -> HwParams:
