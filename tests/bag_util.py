@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from conftest import wait_signals_held
 
 ROOT = Path(__file__).resolve().parents[1]
 TESTS = Path(__file__).resolve().parent
@@ -73,21 +74,7 @@ class Proc:
             self.p.wait()
 
 
-def signals_held(pid: int, timeout: float = 20.0) -> None:
-    """Wait until process `pid` catches SIGTERM (Python leaves it at the default): the
-    entry point's hold_signals() has run, and the heavy imports are still ahead. A signal
-    sent now lands in the start-up on every machine, however loaded."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        try:
-            status = Path(f"/proc/{pid}/status").read_text()
-        except OSError:
-            return  # already gone: the caller sees its exit code
-        caught = int(next(ln.split()[1] for ln in status.splitlines() if ln.startswith("SigCgt:")), 16)
-        if caught >> (signal.SIGTERM - 1) & 1:
-            return
-        time.sleep(0.005)
-    raise AssertionError(f"process {pid} never held SIGTERM")
+signals_held = wait_signals_held  # one helper for every signal test (tests/conftest.py)
 
 
 def good_bag(path: Path, n: int = 60, compression: str = "zstd", chunk_bytes: int = 10_000) -> Path:

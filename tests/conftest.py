@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import signal
+import time
 import zlib
 from pathlib import Path
 
@@ -37,3 +39,20 @@ def ros_env(request, monkeypatch) -> dict[str, str]:
     for k, v in ros_variables(request.node.nodeid).items():
         monkeypatch.setenv(k, v)
     return dict(os.environ)
+
+
+def wait_signals_held(pid: int, timeout: float = 20.0) -> None:
+    """Wait until process `pid` catches SIGTERM (Python leaves it at the default): the
+    entry point's hold_signals() has run, and the heavy imports are still ahead. A signal
+    sent now lands in the start-up on every machine, however loaded."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            status = Path(f"/proc/{pid}/status").read_text()
+        except OSError:
+            return  # already gone: the caller sees its exit code
+        caught = int(next(ln.split()[1] for ln in status.splitlines() if ln.startswith("SigCgt:")), 16)
+        if caught >> (signal.SIGTERM - 1) & 1:
+            return
+        time.sleep(0.005)
+    raise AssertionError(f"process {pid} never held SIGTERM")

@@ -1,9 +1,11 @@
 """Issue 21: a signal at any moment of a node's life ends it cleanly.
 
-SIGINT and SIGTERM reach sim_node and policy_node during start-up (imports, bundle load),
-shortly after, and while busy (the policy walking the sim robot, commands flowing). Each time
-the process exits 0 and prints no traceback. The hardware node and the bag tools have their
-own signal tests beside their other tests (they need an emulated bus or a bag)."""
+SIGINT and SIGTERM reach sim_node and policy_node during start-up (from the moment the entry
+point holds the signals: the heavy imports, the bundle load), shortly after, and while busy
+(the policy walking the sim robot, commands flowing). Each time the process exits 0 and
+prints no traceback. The hardware node and the bag tools have their own signal tests beside
+their other tests (they need an emulated bus or a bag). Before the entry point runs, only
+the interpreter's own start-up (about 0.1-0.2 s) is outside any handler of ours."""
 
 from __future__ import annotations
 
@@ -14,14 +16,16 @@ import time
 
 import pytest
 import rclpy
-from conftest import ROOT, installed_exe
+from conftest import ROOT, installed_exe, wait_signals_held
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 BUNDLE = ROOT / "bundles" / "wow_orin_serl"
-MOMENTS = {"start-up": 0.3, "shortly after": 1.5}
+# Seconds after the entry point held the signals (SIGTERM caught): 0 lands in the heavy
+# imports and the node's construction, 1.5 once it runs.
+MOMENTS = {"start-up": 0.0, "shortly after": 1.5}
 SIGNALS = [signal.SIGINT, signal.SIGTERM]
 
 
@@ -58,6 +62,7 @@ NODES = {
 def test_signal_early_in_life_exits_cleanly(ros_env, name, moment, sig):
     exe, params = NODES[name]()
     proc = _start(exe, ros_env, *params)
+    wait_signals_held(proc.pid)
     time.sleep(MOMENTS[moment])
     assert proc.poll() is None, f"{name} ended before the signal:\n{proc.communicate()[0]}"
     _assert_clean(name, *_end(proc, sig))

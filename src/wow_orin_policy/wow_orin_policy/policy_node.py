@@ -37,7 +37,6 @@ import torch
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -45,17 +44,17 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float32MultiArray
 from std_srvs.srv import SetBool
 
+from wow_orin_description import commands
 from wow_orin_policy import observation as obs_lib
 from wow_orin_policy.bundle import BundleError, load_bundle
 from wow_orin_policy.estimator import VelocityFilter
 from wow_orin_policy.networks import ACTION_DIM
 from wow_orin_runtime.lifecycle import ParameterError, run_node
+from wow_orin_runtime.parameters import declare
 
 DIAG_PERIOD_S = 0.5
 SENSOR_TIMEOUT_S = 0.1  # 5 control periods at 50 Hz: late samples run on, silence damps
 # name: (low, high, low excluded) of the float parameters
-PARAMETER_RANGES = {"ramp_time": (0.0, 60.0, False), "sensor_timeout": (0.0, 0.5, True),
-                    "max_tilt": (0.0, math.pi, True)}
 _repr = reprlib.Repr()
 _repr.maxstring, _repr.maxother = 120, 60
 
@@ -78,11 +77,10 @@ class Mode(Enum):
 
 
 def damping_request(names: list[str]) -> JointState:
-    """The damped-safe-state command (sim_node and hw node): names, no position, zero velocity."""
-    m = JointState()
-    m.name = list(names)
-    m.velocity = [0.0] * len(names)
-    return m
+    """The damped-safe-state command of the /joint_commands contract (wow_orin_description.commands)."""
+    fields = commands.damping_request(names)
+    return JointState(name=fields["name"], position=fields["position"], velocity=fields["velocity"],
+                      effort=fields["effort"])
 
 
 def _stamp_s(stamp) -> float:
@@ -152,35 +150,28 @@ class PolicyNode(Node):
             f"autostart {self.params['autostart']}")
 
     # -- parameters -----------------------------------------------------------------------
-    def _param(self, name: str, default, kind: type, desc: str):
-        self.declare_parameter(name, default, ParameterDescriptor(description=desc, dynamic_typing=True))
-        v = self.get_parameter(name).value
-        if kind is float and isinstance(v, int) and not isinstance(v, bool):
-            v = float(v)
-        if not isinstance(v, kind) or (kind is float and (isinstance(v, bool) or not math.isfinite(v))):
-            raise ParameterError(f"parameter {name!r} must be {kind.__name__}, got {_show(v)}")
-        return v
-
     def _read_parameters(self) -> dict:
-        p = {
-            "bundle": self._param("bundle", "", str, "design bundle directory (written by `serl bundle`)"),
-            "ramp_time": self._param("ramp_time", 1.0, float, "current pose -> default pose, s"),
-            "autostart": self._param("autostart", True, bool, "enable the policy after the ramp"),
-            "sensor_timeout": self._param("sensor_timeout", SENSOR_TIMEOUT_S, float,
-                                          "sensor silence before damping, s (late samples below it are fine)"),
-            "max_tilt": self._param("max_tilt", 0.8, float, "tilt from upright before damping, rad"),
-            "publish_observation": self._param("publish_observation", False, bool, "debug: ~/observation"),
-            "lockstep": self._param("lockstep", False, bool, "step on sensor pairs at each control tick"),
-            "clamp_cmd_vel": self._param("clamp_cmd_vel", True, bool, "clamp /cmd_vel to the trained ranges"),
+        """Typed and bounded by the shared helper: a bad value is one line naming it, exit 2."""
+        def p(name, default, kind, desc, **bounds):
+            return declare(self, name, default, kind, desc, **bounds)
+
+        params = {
+            "bundle": p("bundle", "", str, "design bundle directory (written by `serl bundle`)"),
+            "ramp_time": p("ramp_time", 1.0, float, "current pose -> default pose, s", lo=0.0, hi=60.0),
+            "autostart": p("autostart", True, bool, "enable the policy after the ramp"),
+            "sensor_timeout": p("sensor_timeout", SENSOR_TIMEOUT_S, float,
+                                "sensor silence before damping, s (late samples below it are fine)",
+                                lo=0.0, lo_open=True, hi=0.5),
+            "max_tilt": p("max_tilt", 0.8, float, "tilt from upright before damping, rad", lo=0.0, lo_open=True,
+                          hi=math.pi),
+            "publish_observation": p("publish_observation", False, bool, "debug: ~/observation"),
+            "lockstep": p("lockstep", False, bool, "step on sensor pairs at each control tick"),
+            "clamp_cmd_vel": p("clamp_cmd_vel", True, bool, "clamp /cmd_vel to the trained ranges"),
         }
-        if not p["bundle"]:
+        if not params["bundle"]:
             raise ParameterError("parameter 'bundle' is required: a design bundle directory "
                                  "(e.g. bundles/wow_orin_serl, written by `serl bundle`)")
-        for k, (lo, hi, open_lo) in PARAMETER_RANGES.items():
-            if p[k] < lo or p[k] > hi or (open_lo and p[k] == lo):
-                raise ParameterError(f"parameter {k!r} must be in {'(' if open_lo else '['}{lo:g}, {hi:g}], "
-                                     f"got {p[k]:g}")
-        return p
+        return params
 
     # -- inputs -----------------------------------------------------------------------------
     def _guard(self, fn):
