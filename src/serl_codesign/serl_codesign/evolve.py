@@ -12,7 +12,9 @@ import json
 import resource
 import sys
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -77,99 +79,176 @@ def evolve(task: str, preset: Preset, seed: int, out: Path, resume: bool = False
                                    variance_threshold=preset.variance_threshold), seed=seed)
     warm_rng = np.random.default_rng([seed, 99])
     train_cfg = train_cfg_for(preset)
-    run_config = {"task": task, "preset": preset.name, "seed": seed, "pushes": pushes, "randomization": "per_replica",
-                  "preset_values": preset.to_dict(), "train_cfg": train_cfg, "ga": ga.cfg.to_dict()}
+    ck = _read_run_files(out, _run_config(task, preset, seed, pushes, train_cfg, ga), resume)
+    run = _start_run(task, preset, seed, out, pushes, ga, warm_rng, train_cfg)
+    if ck is not None:
+        _restore(run, ck)
+    if not _run_chunks(run, stop_after_chunks):
+        return {}
+    return _finish(run)
+
+
+@dataclass
+class _Run:
+    """One SERL run: its settings, live objects and progress (what a chunk advances and
+    checkpoint.pt holds)."""
+
+    task: str
+    preset: Preset
+    seed: int
+    out: Path
+    ga: GeneticAlgorithm
+    warm_rng: np.random.Generator
+    env: Any
+    runner: Any
+    designs: np.ndarray
+    history: list[dict] = field(default_factory=list)
+    chunk: int = 0
+    env_steps: int = 0
+    wall: float = 0.0
+    stopped_by: str | None = None
+
+    @property
+    def warmup_chunks(self) -> int:
+        return -(-self.preset.warmup_iterations // self.preset.iterations_per_evolution)
+
+
+def _run_config(task: str, preset: Preset, seed: int, pushes: str, train_cfg: dict, ga: GeneticAlgorithm) -> dict:
+    """run_config.json: what --resume compares (`_check_resumable`)."""
+    return {"task": task, "preset": preset.name, "seed": seed, "pushes": pushes, "randomization": "per_replica",
+            "preset_values": preset.to_dict(), "train_cfg": train_cfg, "ga": ga.cfg.to_dict()}
+
+
+def _read_run_files(out: Path, run_config: dict, resume: bool) -> dict | None:
+    """With `resume`, the saved run config is checked and checkpoint.pt read, both before
+    anything is written; then run_config.json is (re)written. Returns the checkpoint or None."""
     config_path = out / "run_config.json"
     ckpt_path = out / "checkpoint.pt"
-    ck = None  # run files read and checked before anything is written
+    ck = None
     if resume and config_path.exists():
         _check_resumable(read_json(config_path, "run config"), run_config, out)
     if resume and ckpt_path.exists():
         ck = evolve_checkpoint(ckpt_path)  # torch.load(weights_only=True): tensors and containers only
     config_path.write_text(json.dumps(run_config, indent=2))
+    return ck
 
+
+def _start_run(task: str, preset: Preset, seed: int, out: Path, pushes: str, ga: GeneticAlgorithm,
+               warm_rng: np.random.Generator, train_cfg: dict) -> _Run:
+    """The GA's first population, the robots and a freshly seeded learner."""
     designs = ga.initial_population()
     torch.manual_seed(seed)  # the networks' initial weights
     env = make_env(preset, task, designs, seed=seed, pushes=pushes, fair_randomization=True)
     runner = make_runner(env, train_cfg, log_dir=str(out / "tensorboard"))
-    history: list[dict] = []
-    chunk, env_steps, wall = 0, 0, 0.0
-    stopped_by: str | None = None
-    if ck is not None:
-        runner.alg.load(ck["alg"], None, True)
-        runner.alg.learning_rate = ck["learning_rate"]
-        for g in runner.alg.optimizer.param_groups:
-            g["lr"] = ck["learning_rate"]
-        runner.current_learning_iteration = ck["learning_iteration"]
-        ga.load_state_dict(ck["ga"])
-        warm_rng.bit_generator.state = ck["warm_rng"]
-        designs, history = np.asarray(ck["designs"]), ck["history"]
-        chunk, env_steps, wall = ck["chunk"], ck["env_steps"], ck["wall_time_s"]
-        stopped_by = ck.get("stopped_by")  # a stopped run stays stopped, as it would uninterrupted
+    return _Run(task, preset, seed, out, ga, warm_rng, env, runner, designs)
 
-    n_warm = -(-preset.warmup_iterations // preset.iterations_per_evolution)
-    total = n_warm + preset.num_evolutions
-    steps_per_chunk = preset.iterations_per_evolution * env.num_envs * preset.steps_per_env
-    log = (out / "rsl_rl.log").open("a")
-    bar = tqdm(total=total, initial=chunk, desc=f"SERL {task}/{preset.name}", unit="chunk",
-               file=sys.stderr, dynamic_ncols=True)
-    chunks_run = 0
-    while chunk < total and stopped_by is None:
-        t0 = time.time()
-        warm = chunk < n_warm
-        lo, hi = np.transpose(ga.cfg.gene_ranges)
-        population = ga.quantize(warm_rng.uniform(lo, hi, designs.shape)) if warm else designs
-        s = _chunk_seed(seed, chunk)
-        torch.manual_seed(s)
-        env.seed(s)
-        env.set_population(population)
-        env.begin_fitness()
-        runner.learn_quietly(preset.iterations_per_evolution, log)
-        rewards = env.individual_rewards()
-        per_replica = env.reward_sum.reshape(len(population), -1)
-        noise = fitness_noise_test(per_replica)
-        env_steps += steps_per_chunk
-        wall += time.time() - t0
-        if not warm:
-            stopped_by = ga.stop_rule(population, rewards, per_replica)
-        row = {"iteration": chunk, "phase": "warmup" if warm else "evolution", "env_steps": env_steps,
-               "wall_time_s": round(wall, 2), **generation_summary(population, rewards, ga.cfg.eps),
-               "designs": json.dumps(np.round(population, 2).tolist()),
-               "rewards": json.dumps(np.round(rewards, 5).tolist()),
-               "design_spread_m": round(design_spread(population), 4),
-               "fitness_noise_std": "" if noise is None else round(noise["noise_std"], 5),
-               "noise_p": "" if noise is None else round(noise["p_value"], 4), "stop_rule": stopped_by or ""}
-        history.append({k: row[k] for k in HISTORY_FIELDS})
-        if not warm:
-            designs = ga.next_generation(population, rewards)
-            best = ga.best(population, rewards)
-            bar.set_postfix(best=f"{best[0][0]:.2f}/{best[0][1]:.2f}", R=f"{rewards.mean():.2f}")
-        else:
-            bar.set_postfix(warmup=f"{chunk + 1}/{n_warm}", R=f"{rewards.mean():.2f}")
-        chunk += 1
-        bar.update(1)
-        torch.save({"alg": runner.alg.save(), "learning_rate": runner.alg.learning_rate,
-                    "learning_iteration": runner.current_learning_iteration, "ga": ga.state_dict(),
-                    "warm_rng": warm_rng.bit_generator.state, "designs": designs.tolist(), "history": history,
-                    "chunk": chunk, "env_steps": env_steps, "wall_time_s": wall, "stopped_by": stopped_by},
-                   ckpt_path)
-        _write_history(out / "history.csv", history)
-        chunks_run += 1
-        if stop_after_chunks is not None and chunks_run >= stop_after_chunks:
-            bar.close()
-            return {}
-    bar.close()
-    log.close()
-    runner.allow_save = True
-    runner.save(str(out / "teacher.pt"), infos={"task": task, "seed": seed})
-    best = answers(ga, [r for r in history if r["phase"] == "evolution"], seed)
-    best.update({"stopped_by": stopped_by or "evolutions", "converged": stopped_by is not None,
-                 "env_steps": env_steps, "wall_time_s": round(wall, 1), "peak_rss_mb": round(peak_rss_mb(), 1),
-                 "task": task, "preset": preset.name, "seed": seed})
-    (out / "best_design.json").write_text(json.dumps(best, indent=2))
+
+# checkpoint.pt: `_checkpoint` writes what `_restore` reads; keep the two in step.
+def _checkpoint(run: _Run) -> dict:
+    return {"alg": run.runner.alg.save(), "learning_rate": run.runner.alg.learning_rate,
+            "learning_iteration": run.runner.current_learning_iteration, "ga": run.ga.state_dict(),
+            "warm_rng": run.warm_rng.bit_generator.state, "designs": run.designs.tolist(), "history": run.history,
+            "chunk": run.chunk, "env_steps": run.env_steps, "wall_time_s": run.wall, "stopped_by": run.stopped_by}
+
+
+def _restore(run: _Run, ck: dict) -> None:
+    runner = run.runner
+    runner.alg.load(ck["alg"], None, True)
+    runner.alg.learning_rate = ck["learning_rate"]
+    for g in runner.alg.optimizer.param_groups:
+        g["lr"] = ck["learning_rate"]
+    runner.current_learning_iteration = ck["learning_iteration"]
+    run.ga.load_state_dict(ck["ga"])
+    run.warm_rng.bit_generator.state = ck["warm_rng"]
+    run.designs, run.history = np.asarray(ck["designs"]), ck["history"]
+    run.chunk, run.env_steps, run.wall = ck["chunk"], ck["env_steps"], ck["wall_time_s"]
+    run.stopped_by = ck.get("stopped_by")  # a stopped run stays stopped, as it would uninterrupted
+
+
+def _run_chunks(run: _Run, stop_after_chunks: int | None) -> bool:
+    """The chunks left, each checkpointed with history.csv; False when `stop_after_chunks`
+    stopped the run early. rsl_rl's console report goes to rsl_rl.log, a progress bar to stderr."""
+    total = run.warmup_chunks + run.preset.num_evolutions
+    with (run.out / "rsl_rl.log").open("a") as log, \
+            tqdm(total=total, initial=run.chunk, desc=f"SERL {run.task}/{run.preset.name}", unit="chunk",
+                 file=sys.stderr, dynamic_ncols=True) as bar:
+        chunks_run = 0
+        while run.chunk < total and run.stopped_by is None:
+            _run_chunk(run, log, bar)
+            torch.save(_checkpoint(run), run.out / "checkpoint.pt")
+            _write_history(run.out / "history.csv", run.history)
+            chunks_run += 1
+            if stop_after_chunks is not None and chunks_run >= stop_after_chunks:
+                return False
+    return True
+
+
+def _run_chunk(run: _Run, log, bar: tqdm) -> None:
+    """One chunk: N_it PPO iterations on this chunk's population (random designs in the
+    warm-up), its history row, then the next generation."""
+    t0 = time.time()
+    warm = run.chunk < run.warmup_chunks
+    population = _chunk_population(run, warm)
+    rewards, per_replica = _train_chunk(run, population, log)
+    noise = fitness_noise_test(per_replica)
+    run.env_steps += run.preset.iterations_per_evolution * run.env.num_envs * run.preset.steps_per_env
+    run.wall += time.time() - t0
+    if not warm:
+        run.stopped_by = run.ga.stop_rule(population, rewards, per_replica)
+    run.history.append(_history_row(run, warm, population, rewards, noise))
+    if not warm:
+        run.designs = run.ga.next_generation(population, rewards)
+        best = run.ga.best(population, rewards)
+        bar.set_postfix(best=f"{best[0][0]:.2f}/{best[0][1]:.2f}", R=f"{rewards.mean():.2f}")
+    else:
+        bar.set_postfix(warmup=f"{run.chunk + 1}/{run.warmup_chunks}", R=f"{rewards.mean():.2f}")
+    run.chunk += 1
+    bar.update(1)
+
+
+def _chunk_population(run: _Run, warm: bool) -> np.ndarray:
+    """The GA's designs, or in the warm-up a fresh random population on the GA's grid."""
+    if not warm:
+        return run.designs
+    lo, hi = np.transpose(run.ga.cfg.gene_ranges)
+    return run.ga.quantize(run.warm_rng.uniform(lo, hi, run.designs.shape))
+
+
+def _train_chunk(run: _Run, population: np.ndarray, log) -> tuple[np.ndarray, np.ndarray]:
+    """PPO on `population` from streams seeded by (seed, chunk) alone, so a resumed run
+    repeats the chunk exactly; returns each individual's reward and the per-replica sums."""
+    s = _chunk_seed(run.seed, run.chunk)
+    torch.manual_seed(s)
+    run.env.seed(s)
+    run.env.set_population(population)
+    run.env.begin_fitness()
+    run.runner.learn_quietly(run.preset.iterations_per_evolution, log)
+    return run.env.individual_rewards(), run.env.reward_sum.reshape(len(population), -1)
+
+
+def _history_row(run: _Run, warm: bool, population: np.ndarray, rewards: np.ndarray, noise: dict | None) -> dict:
+    row = {"iteration": run.chunk, "phase": "warmup" if warm else "evolution", "env_steps": run.env_steps,
+           "wall_time_s": round(run.wall, 2), **generation_summary(population, rewards, run.ga.cfg.eps),
+           "designs": json.dumps(np.round(population, 2).tolist()),
+           "rewards": json.dumps(np.round(rewards, 5).tolist()),
+           "design_spread_m": round(design_spread(population), 4),
+           "fitness_noise_std": "" if noise is None else round(noise["noise_std"], 5),
+           "noise_p": "" if noise is None else round(noise["p_value"], 4), "stop_rule": run.stopped_by or ""}
+    return {k: row[k] for k in HISTORY_FIELDS}
+
+
+def _finish(run: _Run) -> dict:
+    """teacher.pt, best_design.json and the plots of a run that reached its end."""
+    run.runner.allow_save = True
+    run.runner.save(str(run.out / "teacher.pt"), infos={"task": run.task, "seed": run.seed})
+    best = answers(run.ga, [r for r in run.history if r["phase"] == "evolution"], run.seed)
+    best.update({"stopped_by": run.stopped_by or "evolutions", "converged": run.stopped_by is not None,
+                 "env_steps": run.env_steps, "wall_time_s": round(run.wall, 1), "peak_rss_mb": round(peak_rss_mb(), 1),
+                 "task": run.task, "preset": run.preset.name, "seed": run.seed})
+    (run.out / "best_design.json").write_text(json.dumps(best, indent=2))
     from serl_codesign.plots import plot_history
 
-    plot_history(out / "history.csv", out, answers=best)
+    plot_history(run.out / "history.csv", run.out, answers=best)
     return best
 
 
