@@ -208,7 +208,7 @@ def test_distill_and_bundle(uninterrupted: Path, tmp_path: Path):
     assert p.returncode == 2 and "--iterations must be > 0, or 0 with --init-from" in stderr
     p = _serl("distill", "--run", str(uninterrupted), "--iterations", "1", "--estimator-history", "0")
     _, stderr = p.communicate(timeout=600)
-    assert p.returncode == 2 and "--estimator-history must be >= 1" in stderr
+    assert p.returncode == 2 and "argument --estimator-history: must be an integer in [1, " in stderr, stderr
     out = tmp_path / "bundle"
     p = _serl("bundle", "--run", str(uninterrupted), "--out", str(out))
     stdout, stderr = p.communicate(timeout=600)
