@@ -10,7 +10,7 @@ from pathlib import Path
 import torch
 
 from wow_orin_policy.bundle import write_bundle
-from wow_orin_policy.networks import DeployableStudent
+from wow_orin_policy.networks import ACTION_DIM, DeployableStudent
 from wow_orin_policy.observation import OBS_DIM, ObservationConfig
 
 DESIGN = (0.31, 0.36)
@@ -57,10 +57,11 @@ class WritesAFile(torch.nn.Module):
     def __init__(self, marker: str) -> None:
         super().__init__()
         self.marker = marker
+        self.actions = ACTION_DIM  # an attribute: TorchScript cannot close over a global
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         torch.save(x, self.marker)
-        return torch.cat([x[:, :9], x[:, :3]], dim=1)
+        return torch.cat([x[:, :self.actions], x[:, :3]], dim=1)
 
     @torch.jit.export
     def reset(self) -> None:

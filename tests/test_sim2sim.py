@@ -26,6 +26,7 @@ def training_env_tracking(bundle_dir: Path) -> float:
     from serl_codesign.tasks import make_task
     from wow_orin_bringup.demo import profile
     from wow_orin_policy.bundle import load_bundle
+    from wow_orin_policy.networks import ACTION_DIM
     from wow_orin_sim.config import RandomizationConfig
 
     b = load_bundle(bundle_dir)
@@ -42,7 +43,7 @@ def training_env_tracking(bundle_dir: Path) -> float:
             vx, yaw = profile(t, DURATION, SPEED, YAW)
             env.fix_command(np.array([vx, 0.0, yaw]))
             obs = env.get_observations()
-            env.step(student(obs["policy"])[:, :9])
+            env.step(student(obs["policy"])[:, :ACTION_DIM])
             assert not bool(env.terminated[0]), f"the student fell in the training env at t = {t:.2f} s"
             v = env.engine.read().base_lin_vel_body[0]
             if t + env.dt >= settle:

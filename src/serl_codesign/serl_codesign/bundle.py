@@ -12,10 +12,11 @@ import torch
 from rsl_rl.runners import DistillationRunner
 from tensordict import TensorDict
 
-from serl_codesign.distill import VELOCITY_SCALE
+from serl_codesign.env import VELOCITY_SCALE
 from serl_codesign.runfiles import read_best_design, read_json, read_run_config, student_checkpoint, teacher_checkpoint
 from serl_codesign.training import make_env, preset_of
 from wow_orin_policy.bundle import student_bytes, student_from_bytes, write_bundle
+from wow_orin_policy.networks import ACTION_DIM
 
 PARITY_TOLERANCE = 1e-5
 
@@ -60,7 +61,8 @@ def runtime_parity(student, deployable, steps: int = 200, seed: int = 0) -> floa
             a = student(TensorDict({"policy": o}, batch_size=[1]))
             v = student.velocity_estimate / VELOCITY_SCALE
             out = runtime(o)
-            worst = max(worst, float((out[:, :9] - a).abs().max()), float((out[:, 9:] - v).abs().max()))
+            worst = max(worst, float((out[:, :ACTION_DIM] - a).abs().max()),
+                        float((out[:, ACTION_DIM:] - v).abs().max()))
     return worst
 
 

@@ -22,7 +22,6 @@ from serl_codesign.evolve import peak_rss_mb
 from serl_codesign.runfiles import read_best_design, student_checkpoint, teacher_checkpoint
 from serl_codesign.training import learn_with_progress, load_run_config, make_env, preset_of
 
-VELOCITY_SCALE = 2.0  # privileged obs hold v × 2 (env.get_observations)
 EVAL_ROBOTS = 256  # robots of the final student / teacher evaluation, each with its own pushes
 EVAL_SEED = 4242  # re-seeds every random stream of the evaluation (commands, noise, DR, pushes)
 

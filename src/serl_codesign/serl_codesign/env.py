@@ -9,13 +9,14 @@ and time-outs; per-episode reward terms in `extras["episode"]`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
 from tensordict import TensorDict
 
 from serl_codesign.tasks.base import RewardInputs, TaskConfig, compute_rewards
+from wow_orin_description import load_robot
 from wow_orin_policy import observation as obs_lib
 from wow_orin_sim.config import EngineConfig, PushConfig, RandomizationConfig
 from wow_orin_sim.engine import BatchedEngine
@@ -24,14 +25,17 @@ PRIVILEGED_VEL_DIM = 3  # the first privileged values are v_t; the rest is e_t a
 
 
 PUSH_MODES = ("shared", "per_replica", "per_robot")
+VELOCITY_SCALE = 2.0  # the privileged and critic observations hold the body velocity x 2
+_SPEC = load_robot()
+NOMINAL_WEIGHT_N = 9.81 * _SPEC.masses.total(_SPEC.nominal_thigh, _SPEC.nominal_shin)  # foot-force scale
 
 
 @dataclass(frozen=True)
 class EnvConfig:
     num_envs: int
     envs_per_individual: int = 1
-    physics_dt: float = 0.005
-    control_dt: float = 0.02
+    physics_dt: float = field(default_factory=lambda: load_robot().timing.physics_dt_s)
+    control_dt: float = field(default_factory=lambda: load_robot().timing.control_dt_s)
     n_threads: int = 0
     randomization: RandomizationConfig = RandomizationConfig(enabled=True)
     observation: obs_lib.ObservationConfig = obs_lib.ObservationConfig()
@@ -172,19 +176,18 @@ class SerlEnv:
                                        self.last_action, self._phase(), noise)
         push_state = e.last_push * (self.push_timer > 0)[:, None]
         privileged = np.concatenate([
-            r.base_lin_vel_body * 2.0,
+            r.base_lin_vel_body * VELOCITY_SCALE,
             (e.friction[:, None] - 0.8) / 0.4,
             e.added_mass[:, None],
             (e.motor_strength - 1.0) * 10.0,
             push_state,
             design_features(e.designs),
         ], axis=1)
-        mg = 9.81 * 10.5
         critic = np.concatenate([
             (r.base_pos[:, 2:3] - self._target_height[:, None]) * 10.0,
-            r.foot_force / mg,
+            r.foot_force / NOMINAL_WEIGHT_N,
             r.foot_pos[:, :, 2] * 10.0,
-            r.base_lin_vel_body * 2.0,
+            r.base_lin_vel_body * VELOCITY_SCALE,
         ], axis=1)
         return TensorDict({
             "policy": torch.from_numpy(policy),

@@ -4,8 +4,10 @@ a student without them, and the deployable copy that goes into a bundle."""
 import torch
 from tensordict import TensorDict
 
-from serl_codesign.distill import VELOCITY_SCALE, load_widened
+from serl_codesign.distill import load_widened
+from serl_codesign.env import VELOCITY_SCALE
 from serl_codesign.student import StudentModel
+from wow_orin_policy.networks import ACTION_DIM
 from wow_orin_policy.observation import OBS_DIM
 
 GROUPS = {"student": ["policy"]}
@@ -122,7 +124,7 @@ def _check_deployable(model: StudentModel) -> None:
             o = torch.randn(1, OBS_DIM, generator=g)
             a = model(TensorDict({"policy": o}, batch_size=[1]))
             out = scripted(o)
-            assert (out[:, :9] - a).abs().max() < 1e-5
+            assert (out[:, :ACTION_DIM] - a).abs().max() < 1e-5
             assert (out[:, 9:] - model.velocity_estimate / VELOCITY_SCALE).abs().max() < 1e-5
 
 

@@ -5,8 +5,6 @@ sim_node:
     thigh: 0.31             # m (nominal design)
     shin: 0.36              # m (nominal design)
     bundle: ""              # design bundle directory (design.json thigh_m/shin_m)
-    physics_dt: 0.005       # s
-    control_dt: 0.02        # s, 50 Hz policy period
     real_time_factor: 1.0   # 1 real time, 0 as fast as possible
     lockstep: false         # true: advance one control period per command
     command_timeout: 0.5    # s of command silence before the damped safe state

@@ -25,7 +25,7 @@ SIDES = {"left": 1.0, "right": -1.0}
 class ModelOptions:
     """Options of the generated model. Gains default to the joint table's."""
 
-    timestep: float = 0.005
+    timestep: float = field(default_factory=lambda: load_robot().timing.physics_dt_s)
     coupling: Coupling = "parallel"
     kp: dict[str, float] = field(default_factory=dict)  # per joint name override
     kd: dict[str, float] = field(default_factory=dict)

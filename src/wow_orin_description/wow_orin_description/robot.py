@@ -116,6 +116,19 @@ class DesignSpace:
 
 
 @dataclass(frozen=True)
+class Timing:
+    """The physics step and the control period (a whole number of physics steps), s."""
+
+    physics_dt_s: float
+    control_dt_s: float
+
+    def __post_init__(self) -> None:
+        k = self.control_dt_s / self.physics_dt_s if self.physics_dt_s > 0 else 0.0
+        if not (self.physics_dt_s > 0 and self.control_dt_s > 0 and abs(k - round(k)) < 1e-9):
+            raise ValueError("robot.yaml: timing needs physics_dt_s > 0 and control_dt_s a whole multiple of it")
+
+
+@dataclass(frozen=True)
 class Sensors:
     imu_site: str
     imu_offset: tuple[float, float, float]
@@ -136,6 +149,7 @@ class RobotSpec:
     nominal_shin: float
     design_space: DesignSpace
     sensors: Sensors
+    timing: Timing
     raw: dict = field(repr=False, compare=False, default_factory=dict)
 
     @property
@@ -253,6 +267,7 @@ def robot_from_dict(raw: dict) -> RobotSpec:
             imu_offset=tuple(float(x) for x in raw["sensors"]["imu_offset"]),  # type: ignore[arg-type]
             foot_sites=tuple(raw["sensors"]["foot_sites"]),  # type: ignore[arg-type]
         ),
+        timing=Timing(**{k: float(v) for k, v in raw["timing"].items()}),
         raw=raw,
     )
 

@@ -55,6 +55,9 @@ geometry_m:
 nominal:
   thigh_m: 0.31
   shin_m: 0.36
+timing:             # the physics step and the policy's control period, s (docs/physics.md)
+  physics_dt_s: 0.005
+  control_dt_s: 0.02
 design_space:
   min_m: 0.20
   max_m: 0.40

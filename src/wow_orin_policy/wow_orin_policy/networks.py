@@ -16,7 +16,9 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-ACTION_DIM = 9
+from wow_orin_policy.observation import NUM_JOINTS
+
+ACTION_DIM = NUM_JOINTS  # one position-target offset per actuated joint
 VELOCITY_DIM = 3
 
 

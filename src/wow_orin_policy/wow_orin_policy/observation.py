@@ -13,7 +13,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-NUM_JOINTS = 9
+from wow_orin_description import load_robot
+
+NUM_JOINTS = load_robot().num_joints  # the joint table's actuated joints (9)
 TERMS: tuple[tuple[str, int], ...] = (
     ("base_ang_vel", 3),
     ("projected_gravity", 3),

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from wow_orin_description import load_robot
+
 
 def _check_range(name: str, lo_hi: tuple[float, float]) -> None:
     lo, hi = lo_hi
@@ -63,8 +65,8 @@ class PushConfig:
 
 @dataclass(frozen=True)
 class EngineConfig:
-    physics_dt: float = 0.005
-    control_dt: float = 0.02
+    physics_dt: float = field(default_factory=lambda: load_robot().timing.physics_dt_s)
+    control_dt: float = field(default_factory=lambda: load_robot().timing.control_dt_s)
     n_threads: int = 0  # 0: one per CPU core
     coupling: str = "parallel"
     # Per-joint PD gain overrides by joint name (passed to ModelOptions); empty = the

@@ -196,9 +196,10 @@ class SimNode(Node):
         thigh = self._param("thigh", r.nominal_thigh, float, "thigh length, m (when bundle is empty)")
         shin = self._param("shin", r.nominal_shin, float, "shin length, m (when bundle is empty)")
         bundle = self._param("bundle", "", str, "design bundle directory (design.json thigh_m/shin_m)")
-        physics_dt = self._param("physics_dt", 0.005, float, "physics time step, s", lo=0, lo_open=True, hi=0.05)
-        control_dt = self._param("control_dt", 0.02, float, "control period, s (lockstep advance)", lo=0,
-                                 lo_open=True, hi=1.0)
+        physics_dt = self._param("physics_dt", r.timing.physics_dt_s, float, "physics time step, s", lo=0,
+                                 lo_open=True, hi=0.05)
+        control_dt = self._param("control_dt", r.timing.control_dt_s, float, "control period, s (lockstep advance)",
+                                 lo=0, lo_open=True, hi=1.0)
         publish_rate = self._param("publish_rate", 200.0, float, "state publish rate, Hz (sim time)", lo=0,
                                    lo_open=True, hi=10_000.0)
         rtf = self._param("real_time_factor", 1.0, float, "1 real time, 0 as fast as possible", lo=0, hi=1000.0)
