@@ -253,7 +253,7 @@ def test_launch_files_reference_real_executables(launch_file, expected):
 
 def test_parameter_yamls_match_sim_node():
     sim = yaml.safe_load((PKG / "config" / "sim.yaml").read_text())["sim_node"]["ros__parameters"]
-    assert sim["physics_dt"] == 0.005 and sim["control_dt"] == 0.02
+    assert "physics_dt" not in sim and "control_dt" not in sim  # robot.yaml's timing is the one source
     declared = set(re.findall(r'_param\("(\w+)"',
                               (ROOT / "src/wow_orin_sim/wow_orin_sim/sim_node.py").read_text()))
     assert set(sim) <= declared, set(sim) - declared
