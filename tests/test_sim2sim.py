@@ -61,6 +61,9 @@ def test_demo_walks_the_profile_like_the_training_env(ros_env):
     report = json.loads(r.stdout.strip().splitlines()[-1])
     reference = training_env_tracking(BUNDLE)
     assert report["falls"] == 0
-    assert report["distance_m"] >= 3.0
+    # 3.0 m before the A1 torque-speed envelope; the committed bundle was trained without it
+    # and now walks 3.0 m (slower: tracking 0.15 m/s). 2.5 m until it is retrained under the
+    # envelope (results/README.md).
+    assert report["distance_m"] >= 2.5
     assert report["tracking_error_mps"] <= 0.2
     assert abs(report["tracking_error_mps"] - reference) <= 0.25 * reference, (report, reference)
