@@ -8,14 +8,15 @@ episodes, collection and learning time) and history.csv (per 10-iteration chunk:
 accumulated reward of the individuals), prints one JSON object and draws the curves.
 
     python benchmarks/train_parity.py run --seed 0 --out /tmp/parity/after_s0
-    python benchmarks/train_parity.py compare --json --png benchmarks/train_parity.png \\
-        before=/tmp/parity/before_s0,/tmp/parity/before_s1 after=/tmp/parity/after_s0,/tmp/parity/after_s1
+    python benchmarks/train_parity.py compare --json --png benchmarks/train_parity.png --reference base \\
+        before=DIR0,DIR1 base=DIR0,DIR1 after=DIR0,DIR1
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import gzip
 import json
 import os
 import re
@@ -37,9 +38,11 @@ def run(seed: int, out: Path, preset_name: str = "cpu") -> None:
 
 
 def read_log(path: Path) -> dict[str, list[float]]:
-    """Per-iteration values from an rsl_rl console log, in order."""
+    """Per-iteration values from an rsl_rl console log, in order (or from its .gz beside it)."""
     cols: dict[str, list[float]] = {v: [] for v in _FIELDS.values()}
-    for line in Path(path).read_text().splitlines():
+    path = Path(path)
+    text = path.read_text() if path.exists() else gzip.decompress(path.with_suffix(".log.gz").read_bytes()).decode()
+    for line in text.splitlines():
         s = line.strip()
         for key, name in _FIELDS.items():
             if s.startswith(key):
@@ -61,7 +64,7 @@ def _mean(x: list[float]) -> float:
     return sum(v) / len(v)
 
 
-def compare(groups: dict[str, list[Path]], png: Path | None) -> dict:
+def compare(groups: dict[str, list[Path]], png: Path | None, reference: str | None = None) -> dict:
     res: dict = {}
     curves: dict[str, list[tuple[list[float], list[float]]]] = {}
     for label, dirs in groups.items():
@@ -79,9 +82,10 @@ def compare(groups: dict[str, list[Path]], png: Path | None) -> dict:
         m = [s["mean_reward_over_iterations"] for s in per_seed]
         res[label] = {"seeds": per_seed, "mean_reward": round(_mean(m), 4), "seed_spread": round(max(m) - min(m), 4)}
     labels = list(groups)
-    if len(labels) == 2:
-        a, b = (res[k]["mean_reward"] for k in labels)
-        res["difference"] = round(b - a, 4)
+    ref = reference or labels[0]
+    if len(labels) >= 2:  # each group's mean minus the reference's, against the seed spreads
+        res["reference"] = ref
+        res["difference"] = {k: round(res[k]["mean_reward"] - res[ref]["mean_reward"], 4) for k in labels if k != ref}
         res["max_seed_spread"] = max(res[k]["seed_spread"] for k in labels)
     if png is not None:
         _plot(curves, png)
@@ -124,6 +128,7 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("groups", nargs="+", metavar="LABEL=DIR[,DIR...]")
     c.add_argument("--json", action="store_true", help="print one JSON object (the only output format)")
     c.add_argument("--png", help="write the curves to this PNG")
+    c.add_argument("--reference", help="the label the others are compared with (default: the first)")
     a = p.parse_args(argv)
     if a.cmd == "run":
         run(a.seed, Path(a.out), a.preset)
@@ -134,7 +139,9 @@ def main(argv: list[str] | None = None) -> int:
         if not dirs:
             p.error(f"expected LABEL=DIR[,DIR...], got {g[:80]!r}")
         groups[label] = [Path(d) for d in dirs.split(",")]
-    print(json.dumps(compare(groups, Path(a.png) if a.png else None)))
+    if a.reference is not None and a.reference not in groups:
+        p.error(f"--reference {a.reference[:40]!r} is not one of the labels {sorted(groups)}")
+    print(json.dumps(compare(groups, Path(a.png) if a.png else None, a.reference)))
     return 0
 
 

@@ -203,4 +203,4 @@ def test_parity_script_runs_a_warm_up_and_compares(tmp_path):
     res = json.loads(cmp.stdout)
     smoke = get_preset("smoke")
     assert res["x"]["seeds"][0]["iterations"] == smoke.warmup_iterations
-    assert res["difference"] == 0.0 and png.stat().st_size > 0
+    assert res["reference"] == "x" and res["difference"] == {"y": 0.0} and png.stat().st_size > 0
