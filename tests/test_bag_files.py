@@ -6,6 +6,7 @@ from __future__ import annotations
 import ast
 import re
 import sqlite3
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -270,3 +271,16 @@ def test_message_factories_are_distinct():
     """Guard for the e2e tests: message i differs from message j."""
     assert serialize_message(joint_state(1)) != serialize_message(joint_state(2))
     assert serialize_message(imu(1)) != serialize_message(imu(2))
+
+
+@pytest.mark.parametrize("command", ["record", "play", "info"])
+def test_wow_orin_bag_dispatches_to_each_tool(command):
+    exe = ROOT / "install" / "bin" / "wow-orin-bag"
+    r = subprocess.run([str(exe), command, "--help"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and r.stdout.startswith("usage:") and "Traceback" not in r.stderr, r.stderr
+
+
+def test_wow_orin_bag_refuses_an_unknown_command():
+    exe = ROOT / "install" / "bin" / "wow-orin-bag"
+    r = subprocess.run([str(exe), "rm", "-rf"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "unknown command" in r.stderr

@@ -50,5 +50,6 @@ def wow_orin_bag(argv: list[str] | None = None) -> int:
     if args[0] not in COMMANDS:
         print(f"wow-orin-bag: error: unknown command {args[0][:40]!r} (record, play, info)", file=sys.stderr)
         return 2
-    sys.argv[0] = f"wow-orin-bag {args[0]}"
-    return COMMANDS[args[0]](args[1:])
+    if args[0] == "info":  # info takes its arguments; the nodes take a full argv (argv[0] first)
+        return info(args[1:])
+    return COMMANDS[args[0]]([f"wow-orin-bag {args[0]}", *args[1:]])
