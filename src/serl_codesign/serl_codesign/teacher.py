@@ -11,6 +11,7 @@ The algorithm is rsl_rl's PPO (SerlPPO: the same update, actor and critic in two
 from __future__ import annotations
 
 import contextlib
+import os
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 
@@ -69,13 +70,15 @@ class SerlPPO(PPO):
     per-minibatch advantage normalisation, multi-GPU) run the stock update."""
 
     _pool: ThreadPoolExecutor | None = None
+    _pool_pid = 0
 
     def _parallel(self) -> bool:
         if (self.rnd or self.symmetry or self.is_multi_gpu or self.actor.is_recurrent or self.critic.is_recurrent
                 or self.normalize_advantage_per_mini_batch):
             return False
-        if self._pool is None:
+        if self._pool is None or self._pool_pid != os.getpid():  # a forked child has no worker thread
             self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ppo-critic")
+            self._pool_pid = os.getpid()
         return True
 
     def _values(self, obs: TensorDict, inference: bool) -> torch.Tensor:
