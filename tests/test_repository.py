@@ -1,5 +1,6 @@
 """The repository stands alone (issue 20): nothing cites design files a clone does not have,
-and results/ tracks no regenerable bulk (intermediate models, resume checkpoints)."""
+and results/ tracks no regenerable bulk (TensorBoard folders with their intermediate models,
+resume checkpoints)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import subprocess
 from conftest import ROOT
 
 OUTSIDE = re.compile(r"SPEC §|\.\./shared\b|\bshared/notes\b|shared/SPEC")
-BULK = re.compile(r"^results/.*(tensorboard/model_\d+\.pt|tensorboard/git/|/checkpoint\.pt|distill_not_kept/)")
+BULK = re.compile(r"^results/.*(/tensorboard/|/checkpoint\.pt|distill_not_kept/)")
 
 
 def _tracked() -> list[str]:
