@@ -31,7 +31,7 @@ from wow_orin_description import load_robot
 from wow_orin_policy.bundle import load_bundle
 from wow_orin_policy.observation import TERMS
 
-SPEC = load_robot()
+ROBOT = load_robot()
 RELIABLE = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
 SENSOR_TIMEOUT = 0.1  # the node's documented default
 DT = 0.02  # the test bundle's control period
@@ -98,7 +98,7 @@ class Client:
         self.pub_clock.publish(Clock(clock=_t(t)))
         if not sensors:
             return
-        js = JointState(name=SPEC.joint_names, position=SPEC.default_pose(*DESIGN), velocity=[0.0] * 9,
+        js = JointState(name=ROBOT.joint_names, position=ROBOT.default_pose(*DESIGN), velocity=[0.0] * 9,
                         effort=[0.0] * 9)
         js.header.stamp = _t(t)
         self.pub_js.publish(js)

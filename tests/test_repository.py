@@ -1,4 +1,5 @@
-"""The repository stands alone (issue 20): nothing cites design files a clone does not have,
+"""The repository stands alone (issue 20): nothing cites design files a clone does not have
+(nor names a variable SPEC as if it did), no torch.load that unpickles code is left,
 and results/ tracks no regenerable bulk (TensorBoard folders with their intermediate models,
 resume checkpoints)."""
 
@@ -9,7 +10,7 @@ import subprocess
 
 from conftest import ROOT
 
-OUTSIDE = re.compile(r"SPEC §|\.\./shared\b|\bshared/notes\b|shared/SPEC")
+OUTSIDE = re.compile(r"\bSPEC\b|\.\./shared\b|\bshared/notes\b|weights_only=False")
 BULK = re.compile(r"^results/.*(/tensorboard/|/checkpoint\.pt|distill_not_kept/)")
 
 

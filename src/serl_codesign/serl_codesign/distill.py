@@ -103,7 +103,7 @@ def load_widened(model: nn.Module, state: dict[str, torch.Tensor]) -> None:
 
 def load_teacher_weights(runner, teacher_ck: dict, run_dir: Path) -> None:
     """What `runner.load(teacher.pt)` does, from a checkpoint read with weights_only=True
-    (rsl_rl's own load unpickles with weights_only=False)."""
+    (rsl_rl's own runner.load would unpickle the file whole, so it is never called)."""
     try:
         runner.alg.load(teacher_ck, None, True)
     except RuntimeError as e:

@@ -26,8 +26,8 @@ PRIVILEGED_VEL_DIM = 3  # the first privileged values are v_t; the rest is e_t a
 
 PUSH_MODES = ("shared", "per_replica", "per_robot")
 VELOCITY_SCALE = 2.0  # the privileged and critic observations hold the body velocity x 2
-_SPEC = load_robot()
-NOMINAL_WEIGHT_N = 9.81 * _SPEC.masses.total(_SPEC.nominal_thigh, _SPEC.nominal_shin)  # foot-force scale
+_ROBOT = load_robot()
+NOMINAL_WEIGHT_N = 9.81 * _ROBOT.masses.total(_ROBOT.nominal_thigh, _ROBOT.nominal_shin)  # foot-force scale
 
 
 @dataclass(frozen=True)

@@ -16,9 +16,9 @@ from wow_orin_description.mjcf import ModelOptions, build_mjcf
 from wow_orin_description.summary import design_summary
 from wow_orin_description.urdf import build_urdf
 
-SPEC = load_robot()
-NOMINAL = (SPEC.nominal_thigh, SPEC.nominal_shin)
-LO, HI = SPEC.design_space.min_m, SPEC.design_space.max_m
+ROBOT = load_robot()
+NOMINAL = (ROBOT.nominal_thigh, ROBOT.nominal_shin)
+LO, HI = ROBOT.design_space.min_m, ROBOT.design_space.max_m
 CORNERS = [(LO, LO), (LO, HI), (HI, LO), (HI, HI)]
 
 
@@ -31,7 +31,7 @@ def test_nominal_design_matches_the_paper() -> None:
     assert s["total_mass_kg"] == pytest.approx(10.5, abs=0.1)
     assert s["standing_height_m"] == pytest.approx(0.88, abs=0.03)
     assert s["leg_mass_kg"] == pytest.approx(1.3, abs=0.1)
-    assert s["n_actuators"] == 9 == SPEC.num_joints
+    assert s["n_actuators"] == 9 == ROBOT.num_joints
     assert s["n_hinge_joints"] == 10
     assert len(s["coupled_joints"]) == 2
 
@@ -53,7 +53,7 @@ def test_uniform_density_across_the_design_range() -> None:
 
 
 def test_every_grid_design_compiles_and_urdf_masses_agree() -> None:
-    grid = SPEC.design_space.grid()
+    grid = ROBOT.design_space.grid()
     assert len(grid) ** 2 == 441
     for thigh in grid:
         for shin in grid:
@@ -78,7 +78,7 @@ def test_stands_five_seconds_on_position_actuators(design: tuple[float, float]) 
     for _ in range(round(5.0 / m.opt.timestep)):
         mujoco.mj_step(m, d)
     assert abs(d.qpos[2] - z0) < 0.05
-    assert np.allclose(d.ctrl, SPEC.default_pose(*design))
+    assert np.allclose(d.ctrl, ROBOT.default_pose(*design))
 
 
 @pytest.mark.parametrize(("coupling", "sign"), [("parallel", -1.0), ("mirror", 1.0)])
@@ -86,12 +86,12 @@ def test_roll_actuator_drives_both_roll_joints(coupling: str, sign: float) -> No
     m = _model(*NOMINAL, coupling=coupling, floor=False)
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
-    roll = SPEC.roll_joint.name
+    roll = ROBOT.roll_joint.name
     d.ctrl[m.actuator(roll).id] = 0.15
     for _ in range(200):
         mujoco.mj_step(m, d)
     left = d.qpos[m.jnt_qposadr[m.joint(roll).id]]
-    right = d.qpos[m.jnt_qposadr[m.joint(SPEC.coupled_joint).id]]
+    right = d.qpos[m.jnt_qposadr[m.joint(ROBOT.coupled_joint).id]]
     assert left == pytest.approx(0.15, abs=0.02)
     assert right == pytest.approx(sign * left, abs=2e-3)
 
@@ -115,7 +115,7 @@ def test_cli_summary_json_fields(model_cli: str) -> None:
     for key in ("thigh_m", "shin_m", "total_mass_kg", "leg_mass_kg", "standing_height_m",
                 "base_height_m", "n_actuators", "n_hinge_joints", "coupled_joints", "joints"):
         assert key in s
-    assert [j["name"] for j in s["joints"]] == SPEC.joint_names
+    assert [j["name"] for j in s["joints"]] == ROBOT.joint_names
     assert (s["thigh_m"], s["shin_m"]) == NOMINAL
 
 

@@ -13,7 +13,7 @@ from wow_orin_description import load_robot
 from wow_orin_description.mjcf import ModelOptions, build_mjcf, joint_damping
 from wow_orin_description.robot import robot_from_dict
 
-SPEC = load_robot()
+ROBOT = load_robot()
 
 
 def torque_driven(motor_envelope: bool) -> mujoco.MjModel:
@@ -36,7 +36,7 @@ def peak_speed_ratio(m: mujoco.MjModel, seconds: float = 1.0) -> dict[str, tuple
     over its speed limit."""
     d = mujoco.MjData(m)
     out = {}
-    for k, jt in enumerate(SPEC.joints):
+    for k, jt in enumerate(ROBOT.joints):
         mujoco.mj_resetData(m, d)
         d.ctrl[k] = 10.0 * jt.torque_limit  # beyond the limit: the force range clamps it
         dof = m.jnt_dofadr[m.joint(jt.name).id]
@@ -50,24 +50,24 @@ def peak_speed_ratio(m: mujoco.MjModel, seconds: float = 1.0) -> dict[str, tuple
 
 
 def test_limits_come_from_the_joint_table() -> None:
-    a1 = SPEC.a1
-    for jt in SPEC.joints:
-        ratio = SPEC.transmissions[jt.transmission]
+    a1 = ROBOT.a1
+    for jt in ROBOT.joints:
+        ratio = ROBOT.transmissions[jt.transmission]
         assert jt.velocity_limit == pytest.approx(a1.max_speed_rad_s / ratio)
         assert jt.torque_limit == pytest.approx(a1.peak_torque_nm * ratio)
         assert jt.back_emf_damping == pytest.approx(jt.torque_limit / jt.velocity_limit)
         assert jt.available_torque(0.0) == jt.torque_limit
         assert jt.available_torque(jt.velocity_limit / 2) == pytest.approx(jt.torque_limit / 2)
         assert jt.available_torque(-jt.velocity_limit) == pytest.approx(0.0, abs=1e-9)
-    limits = {jt.kind: round(jt.velocity_limit, 3) for jt in SPEC.joints}
+    limits = {jt.kind: round(jt.velocity_limit, 3) for jt in ROBOT.joints}
     assert limits == {"hip_roll": 21.0, "hip_yaw": 21.0, "hip_pitch": 21.0, "knee": 14.0, "ankle": 10.5}
     # The model's joint damping is the passive table value plus the back-EMF term, on the
     # motor's joint only (the coupled hip roll is driven through the linkage).
     m = mujoco.MjModel.from_xml_string(build_mjcf(0.31, 0.36))
-    for jt in SPEC.joints:
+    for jt in ROBOT.joints:
         assert m.dof_damping[m.jnt_dofadr[m.joint(jt.name).id]] == pytest.approx(
-            SPEC.joint_damping + jt.back_emf_damping, rel=1e-5)
-    assert joint_damping(SPEC, SPEC.coupled_joint) == SPEC.joint_damping
+            ROBOT.joint_damping + jt.back_emf_damping, rel=1e-5)
+    assert joint_damping(ROBOT, ROBOT.coupled_joint) == ROBOT.joint_damping
 
 
 def test_full_torque_saturates_below_the_speed_limit() -> None:
@@ -84,7 +84,7 @@ def test_without_the_envelope_the_same_torque_overspeeds() -> None:
 
 
 def test_clamp_model_has_no_back_emf() -> None:
-    raw = dict(SPEC.raw)
+    raw = dict(ROBOT.raw)
     raw["a1"] = {**raw["a1"], "torque_speed": "clamp"}
     assert all(j.back_emf_damping == 0.0 for j in robot_from_dict(raw).joints)
     raw["a1"]["torque_speed"] = "magic"
@@ -99,7 +99,7 @@ def test_position_actuator_at_full_error_stays_below_the_limit() -> None:
     m.actuator_gainprm[:] = pos.actuator_gainprm
     m.actuator_biasprm[:] = pos.actuator_biasprm
     d = mujoco.MjData(m)
-    for k, jt in enumerate(SPEC.joints):
+    for k, jt in enumerate(ROBOT.joints):
         mujoco.mj_resetData(m, d)
         d.ctrl[k] = 50.0  # far away: |kp (ctrl - q)| stays above the torque limit
         dof = m.jnt_dofadr[m.joint(jt.name).id]

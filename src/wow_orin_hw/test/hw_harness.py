@@ -26,8 +26,8 @@ from std_srvs.srv import Trigger
 
 from wow_orin_description import load_robot
 
-SPEC = load_robot()
-GEAR = SPEC.a1.gear_ratio
+ROBOT = load_robot()
+GEAR = ROBOT.a1.gear_ratio
 ROOT = Path(__file__).resolve().parents[3]
 INSTALL = ROOT / "install"
 
@@ -126,7 +126,7 @@ class Rig:
                         for name in ("idle", "damping", "activate", "emergency_stop",
                                      "reset", "calibrate")}
         self.streaming = False
-        self.command = (SPEC.default_pose(), [0.0] * SPEC.num_joints, [0.0] * SPEC.num_joints)
+        self.command = (ROBOT.default_pose(), [0.0] * ROBOT.num_joints, [0.0] * ROBOT.num_joints)
         self._last_pub = 0.0
 
     # --- processes ---------------------------------------------------------------------
@@ -221,7 +221,7 @@ class Rig:
     def publish_command(self) -> None:
         q, dq, tau = self.command
         msg = JointState()
-        msg.name = SPEC.joint_names
+        msg.name = ROBOT.joint_names
         msg.position, msg.velocity, msg.effort = list(q), list(dq), list(tau)
         self.pub.publish(msg)
 
@@ -311,7 +311,7 @@ def joint_map(busmap: dict[str, Any]) -> dict[str, tuple[str, int, float]]:
 def expected_rotor(joint: str, direction: int, offset: float, q: float, dq: float,
                    tau: float, kp: float, kd: float) -> dict[str, float]:
     """Rotor-side command derived here from the table, independently of the driver."""
-    r = SPEC.joint(joint).transmission_ratio
+    r = ROBOT.joint(joint).transmission_ratio
     return {"q": GEAR * (direction * r * q + offset), "dq": GEAR * direction * r * dq,
             "tau": direction * tau / r / GEAR, "kp": kp / r**2 / GEAR**2 / 26.07,
             "kd": kd / r**2 / GEAR**2 * 100.0}

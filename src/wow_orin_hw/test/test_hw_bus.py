@@ -17,13 +17,13 @@ from wow_orin_hw.driver import A1Driver
 from wow_orin_hw.emulator import Emulator
 from wow_orin_hw.transport import CanTransport, FdTransport, TransportError
 
-SPEC = load_robot()
-N = SPEC.num_joints
-GEAR = SPEC.a1.gear_ratio
+ROBOT = load_robot()
+N = ROBOT.num_joints
+GEAR = ROBOT.a1.gear_ratio
 
 
 def can_bus_map(interface: str, channel: str, fd: bool) -> dict:
-    names = SPEC.joint_names
+    names = ROBOT.joint_names
     return {"buses": [
         {"name": f"can{b}", "transport": "can", "interface": interface, "channel": channel,
          "fd": fd, "tx_id": 0x140 + 2 * b, "rx_id": 0x141 + 2 * b, "reply_timeout_s": 0.05,
@@ -118,7 +118,7 @@ def test_overheat_flag_and_state_reach_the_host(pty_rig) -> None:
     r = run(driver, 1)
     fb = r.feedback[3]
     assert fb.overheated and fb.temperature == 95
-    ratio = SPEC.joint("left_knee").transmission_ratio
+    ratio = ROBOT.joint("left_knee").transmission_ratio
     assert r.position[3] == pytest.approx(3.0 / GEAR / ratio, abs=1e-3)
     assert r.velocity[3] == pytest.approx(-1.0 / GEAR / ratio, abs=1e-2)
 

@@ -11,11 +11,11 @@ import math
 import uuid
 
 import pytest
-from hw_harness import GEAR, SPEC, Rig, domain_env, expected_rotor, matches
+from hw_harness import GEAR, ROBOT, Rig, domain_env, expected_rotor, matches
 
 
 def can_bus_map(interface: str, channel: str, fd: bool) -> dict:
-    names = SPEC.joint_names
+    names = ROBOT.joint_names
     return {"buses": [
         {"name": f"can{b}", "transport": "can", "interface": interface, "channel": channel,
          "fd": fd, "tx_id": 0x140 + 2 * b, "rx_id": 0x141 + 2 * b, "reply_timeout_s": 0.05,
@@ -27,25 +27,25 @@ def can_bus_map(interface: str, channel: str, fd: bool) -> dict:
 def _run(rig: Rig) -> None:
     # Joint states through the transmissions.
     rig.set_control({"can1/1": {"q_r": 1.5}})
-    j = SPEC.joint_names[4]  # bus can1, id 1 in can_bus_map
+    j = ROBOT.joint_names[4]  # bus can1, id 1 in can_bus_map
     key, d, o = rig.joint_map()[j]
-    want = d * (1.5 / GEAR - o) / SPEC.joint(j).transmission_ratio
+    want = d * (1.5 / GEAR - o) / ROBOT.joint(j).transmission_ratio
     rig.wait(lambda: math.isclose(rig.joint_state.position[4], want, abs_tol=1e-3),
              what="joint state from the CAN-emulated motor")
     # Commands reach every motor with rotor-side values.
     rig.activate()
-    q = [0.05 * i for i in range(SPEC.num_joints)]
+    q = [0.05 * i for i in range(ROBOT.num_joints)]
     q[1] = 0.2  # hip yaw lower limit is -0.1
     rig.command = (q, [0.0] * 9, [1.0] * 9)
-    order = {n: i for i, n in enumerate(SPEC.joint_names)}
-    want_cmd = {key: expected_rotor(n, d, o, q[order[n]], 0.0, 1.0, SPEC.joint(n).kp,
-                                    SPEC.joint(n).kd)
+    order = {n: i for i, n in enumerate(ROBOT.joint_names)}
+    want_cmd = {key: expected_rotor(n, d, o, q[order[n]], 0.0, 1.0, ROBOT.joint(n).kp,
+                                    ROBOT.joint(n).kd)
                 for n, (key, d, o) in rig.joint_map().items()}
     rig.wait(lambda: all(matches(rig.emu_state()["motors"][k]["last_command"], w)
                          for k, w in want_cmd.items()), what="rotor commands over CAN")
     # A CRC fault every other reply: counted and retried, still active.
     rig.set_control({"can0/2": {"crc_every": 2}})
-    rig.wait(lambda: int(rig.motors[SPEC.joint_names[2]]["crc_errors"]) >= 3,
+    rig.wait(lambda: int(rig.motors[ROBOT.joint_names[2]]["crc_errors"]) >= 3,
              what="CRC errors counted")
     assert rig.mode() == "active"
     # A disconnected motor: damping of all.

@@ -7,7 +7,7 @@ import os
 
 import pytest
 import yaml
-from hw_harness import GEAR, SPEC, Rig, domain_env, expected_rotor, matches
+from hw_harness import GEAR, ROBOT, Rig, domain_env, expected_rotor, matches
 
 from wow_orin_hw import realtime
 from wow_orin_hw.config import DEFAULT_BUS_MAP
@@ -49,7 +49,7 @@ def test_joint_states_report_emulated_joints_through_the_transmissions(rig: Rig)
     rig.set_control({k: {"q_r": v, "dq_r": -0.3 * v} for k, v in q_r.items()})
     want = {}
     for joint, (key, direction, offset) in rig.joint_map().items():
-        r = SPEC.joint(joint).transmission_ratio
+        r = ROBOT.joint(joint).transmission_ratio
         want[joint] = (direction * (q_r[key] / GEAR - offset) / r,
                        direction * (-0.3 * q_r[key]) / GEAR / r)
 
@@ -60,7 +60,7 @@ def test_joint_states_report_emulated_joints_through_the_transmissions(rig: Rig)
                    and math.isclose(got[j][1], w[1], abs_tol=2e-3) for j, w in want.items())
 
     rig.wait(ok, what="joint states matching the emulated rotors")
-    assert list(rig.joint_state.name) == SPEC.joint_names
+    assert list(rig.joint_state.name) == ROBOT.joint_names
     assert rig.mode() in ("idle", "")
     rig.wait(lambda: rig.controller.get("polling") == rig.busmap["polling"],
              what=f"/diagnostics reporting polling {rig.busmap['polling']}")
@@ -73,16 +73,16 @@ def test_joint_states_report_emulated_joints_through_the_transmissions(rig: Rig)
 
 def test_commands_reach_each_motor_with_rotor_side_values(rig: Rig) -> None:
     rig.activate()
-    q = [0.6 * (j.lower + j.upper) / 2 + 0.01 * i for i, j in enumerate(SPEC.joints)]
-    dq = [0.1 * (i - 4) for i in range(SPEC.num_joints)]
-    tau = [0.5 * (i - 4) for i in range(SPEC.num_joints)]
+    q = [0.6 * (j.lower + j.upper) / 2 + 0.01 * i for i, j in enumerate(ROBOT.joints)]
+    dq = [0.1 * (i - 4) for i in range(ROBOT.num_joints)]
+    tau = [0.5 * (i - 4) for i in range(ROBOT.num_joints)]
     rig.command = (q, dq, tau)
-    order = {j: i for i, j in enumerate(SPEC.joint_names)}
+    order = {j: i for i, j in enumerate(ROBOT.joint_names)}
     want = {}
     for j, (key, d, o) in rig.joint_map().items():
         i = order[j]
-        want[key] = expected_rotor(j, d, o, q[i], dq[i], tau[i], SPEC.joints[i].kp,
-                                   SPEC.joints[i].kd)
+        want[key] = expected_rotor(j, d, o, q[i], dq[i], tau[i], ROBOT.joints[i].kp,
+                                   ROBOT.joints[i].kd)
 
     def ok() -> bool:
         m = rig.emu_state()["motors"]
@@ -94,7 +94,7 @@ def test_commands_reach_each_motor_with_rotor_side_values(rig: Rig) -> None:
     ankle = order["left_ankle"]
     key, d, o = rig.joint_map()["left_ankle"]
     rig.command = ([*q[:ankle], 5.0, *q[ankle + 1:]], dq, tau)
-    lim = expected_rotor("left_ankle", d, o, SPEC.joint("left_ankle").upper, 0, 0, 0, 0)["q"]
+    lim = expected_rotor("left_ankle", d, o, ROBOT.joint("left_ankle").upper, 0, 0, 0, 0)["q"]
     rig.wait(lambda: math.isclose(rig.emu_state()["motors"][key]["last_command"]["q"], lim,
                                   abs_tol=1e-3), what="clamped ankle target")
     assert rig.mode() == "active"
@@ -152,7 +152,7 @@ def test_temperature_derates_then_damps(rig: Rig) -> None:
     rig.activate()
     key, d, o = rig.joint_map()["left_ankle"]
     rig.set_control({key: {"temperature": 75}})
-    full = SPEC.joint("left_ankle").kp / 2.0**2 / GEAR**2 / 26.07
+    full = ROBOT.joint("left_ankle").kp / 2.0**2 / GEAR**2 / 26.07
     rig.wait(lambda: rig.controller["derate"] == "True"
              and abs(rig.emu_state()["motors"][key]["last_command"]["kp"] - full / 2)
              <= 1 / KP_SCALE, what="derated ankle stiffness")
@@ -173,13 +173,13 @@ def test_bad_commands_never_crash_and_damp(rig: Rig) -> None:
     before = int(rig.controller["rejected_commands"])
     rig.streaming = False
     bad = JointState()
-    bad.name = SPEC.joint_names
-    bad.position = [math.nan] + [0.0] * (SPEC.num_joints - 1)
+    bad.name = ROBOT.joint_names
+    bad.position = [math.nan] + [0.0] * (ROBOT.num_joints - 1)
     rig.pub.publish(bad)
     rig.wait_mode("damping", "after a NaN command")
     assert "bad command" in rig.controller["reason"]
     for msg in (JointState(name=["nope"], position=[0.0]), JointState(position=[1.0, 2.0]),
-                JointState(name=SPEC.joint_names, position=[0.0] * 9, velocity=[1.0])):
+                JointState(name=ROBOT.joint_names, position=[0.0] * 9, velocity=[1.0])):
         rig.pub.publish(msg)
     rig.wait(lambda: int(rig.controller["rejected_commands"]) >= before + 4,
              what="rejections counted")
@@ -198,9 +198,9 @@ def test_emergency_stop_latches_until_reset_and_calibration_writes(rig: Rig) -> 
     res = rig.call("calibrate")
     assert res.success, res.message
     cal = yaml.safe_load(open(res.message.split(" to ")[-1]).read())
-    assert set(cal["offsets"]) == set(SPEC.joint_names)
+    assert set(cal["offsets"]) == set(ROBOT.joint_names)
     # After calibration the joints read the calibration pose (the table default pose).
-    pose = SPEC.default_pose()
+    pose = ROBOT.default_pose()
     rig.wait(lambda: all(math.isclose(p, w, abs_tol=1e-3) for p, w in
                          zip(rig.joint_state.position, pose, strict=True)),
              what="joint states at the calibration pose")
@@ -214,8 +214,8 @@ def test_damping_request_on_joint_commands_damps_until_activate(rig: Rig) -> Non
     rig.activate()
     rig.streaming = False
     req = JointState()
-    req.name = SPEC.joint_names  # what policy_node.damping_request publishes
-    req.velocity = [0.0] * SPEC.num_joints
+    req.name = ROBOT.joint_names  # what policy_node.damping_request publishes
+    req.velocity = [0.0] * ROBOT.num_joints
     rig.pub.publish(req)
     rig.wait_mode("damping", "after a damping request")
     assert rig.controller["reason"] == "damping requested by /joint_commands", rig.controller

@@ -10,14 +10,14 @@ import time
 
 import pytest
 import yaml
-from hw_harness import SPEC, installed_exe
+from hw_harness import ROBOT, installed_exe
 
 from wow_orin_hw.a1_protocol import MODE_IDLE
 from wow_orin_hw.config import DEFAULT_BUS_MAP, parse_bus_map
 from wow_orin_hw.driver import A1Driver
 from wow_orin_hw.emulator import MAX_CONTROL_BYTES, Emulator
 
-N = SPEC.num_joints
+N = ROBOT.num_joints
 ZERO = [0.0] * N
 
 
@@ -28,7 +28,7 @@ def emu(tmp_path):
         b["reply_timeout_s"] = 0.05
     e = Emulator(parse_bus_map(raw), str(tmp_path / "state.json"), str(tmp_path / "control.json"),
                  frozen=True).start()
-    drv = A1Driver(e.host_bus_map(), SPEC)
+    drv = A1Driver(e.host_bus_map(), ROBOT)
     try:
         yield e, drv, tmp_path / "control.json"
     finally:
@@ -44,11 +44,11 @@ def answered(drv: A1Driver, want: set[str], seconds: float = 5.0) -> set[str]:
     end = time.monotonic() + seconds
     while not want <= got and time.monotonic() < end:
         fb = drv.cycle(MODE_IDLE, ZERO, ZERO, ZERO, ZERO, ZERO).feedback
-        got |= {j for j, f in zip(SPEC.joint_names, fb, strict=True) if f is not None}
+        got |= {j for j, f in zip(ROBOT.joint_names, fb, strict=True) if f is not None}
     return got
 
 
-ALL = set(SPEC.joint_names)
+ALL = set(ROBOT.joint_names)
 DROPPED = "left_hip_pitch"  # bus0/2 in the shipped bus map
 
 

@@ -8,20 +8,20 @@ import subprocess
 
 import pytest
 import yaml
-from hw_harness import SPEC, installed_exe
+from hw_harness import ROBOT, installed_exe
 
 from wow_orin_hw.a1_protocol import MotorCommand
 from wow_orin_hw.config import DEFAULT_BUS_MAP
 from wow_orin_hw.params import HwParams, gain_limits, kd_raw
 from wow_orin_runtime.lifecycle import ParameterError
 
-GEAR = SPEC.a1.gear_ratio
+GEAR = ROBOT.a1.gear_ratio
 
 
 def defaults(**changes) -> HwParams:
-    base = dict(kp=tuple(j.kp for j in SPEC.joints), kd=tuple(j.kd for j in SPEC.joints),
-                damping_kd=tuple(j.kd for j in SPEC.joints),
-                calibration_pose=tuple(SPEC.default_pose()))
+    base = dict(kp=tuple(j.kp for j in ROBOT.joints), kd=tuple(j.kd for j in ROBOT.joints),
+                damping_kd=tuple(j.kd for j in ROBOT.joints),
+                calibration_pose=tuple(ROBOT.default_pose()))
     return HwParams(**{**base, **changes})
 
 
@@ -71,21 +71,21 @@ BAD = {  # case -> (changes, what the one line must name)
 
 
 def test_defaults_are_accepted():
-    defaults().check(SPEC)
+    defaults().check(ROBOT)
 
 
 @pytest.mark.parametrize("case", list(BAD))
 def test_bad_value_is_refused_naming_the_parameter(case):
     changes, name = BAD[case]
     with pytest.raises(ParameterError) as e:
-        defaults(**changes).check(SPEC)
+        defaults(**changes).check(ROBOT)
     assert name in str(e.value) and "\n" not in str(e.value)
 
 
 def test_gain_limits_are_the_encoders_and_damping_never_encodes_k_w_zero():
     """At the bound the packet's K_P / K_W field is at its maximum (beyond it the encoder
     would saturate silently: refused); the smallest damping accepted encodes to K_W = 1."""
-    for i, j in enumerate(SPEC.joints):
+    for i, j in enumerate(ROBOT.joints):
         kp_max, kd_max = gain_limits(j, GEAR)
         r2g2 = (j.transmission_ratio * GEAR) ** 2
         packet = MotorCommand(0, 10, 0.0, 0.0, 0.0, kp_max / r2g2 / 26.07, kd_max / r2g2 * 100.0).pack()
@@ -94,16 +94,16 @@ def test_gain_limits_are_the_encoders_and_damping_never_encodes_k_w_zero():
         for name, hi in (("kp", kp_max), ("kd", kd_max)):
             with pytest.raises(ParameterError):
                 defaults(**{name: tuple(hi * 1.001 if k == i else x for k, x in
-                                        enumerate(getattr(defaults(), name)))}).check(SPEC)
+                                        enumerate(getattr(defaults(), name)))}).check(ROBOT)
         smallest = r2g2 / 100.0 / 1024.0 * (1 + 1e-9)
         assert kd_raw(smallest, j, GEAR) == 1 and kd_raw(0.99 * smallest, j, GEAR) == 0
         for kd, ok in ((smallest, True), (0.99 * smallest, False)):
-            p = defaults(damping_kd=tuple(kd if k == i else d.kd for k, d in enumerate(SPEC.joints)))
+            p = defaults(damping_kd=tuple(kd if k == i else d.kd for k, d in enumerate(ROBOT.joints)))
             if ok:
-                p.check(SPEC)
+                p.check(ROBOT)
             else:
                 with pytest.raises(ParameterError, match="K_W = 0"):
-                    p.check(SPEC)
+                    p.check(ROBOT)
 
 
 def _hw_node(tmp_path, *params: str) -> subprocess.CompletedProcess:
@@ -119,7 +119,7 @@ def _hw_node(tmp_path, *params: str) -> subprocess.CompletedProcess:
     return subprocess.run(args, capture_output=True, text=True, timeout=60)
 
 
-KP = ",".join(str(j.kp) for j in SPEC.joints)
+KP = ",".join(str(j.kp) for j in ROBOT.joints)
 NODE_BAD = {  # the issue's cases and the type errors, through the real node
     "kp:=1e6 at one joint": (f"kp:=[1e6,{KP.split(',', 1)[1]}]", "'kp'"),
     "damping_kd negative": ("damping_kd:=[-3.0,3.0,3.0,3.0,3.0,3.0,3.0,3.0,3.0]", "'damping_kd'"),

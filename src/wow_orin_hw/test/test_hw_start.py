@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from hw_harness import QUANTUM, SPEC, Rig, expected_rotor, joint_map
+from hw_harness import QUANTUM, ROBOT, Rig, expected_rotor, joint_map
 from test_hw_e2e_pty import bus_map
 
 PARAMS = {"rate_hz": 50.0, "watchdog_timeout_s": 0.5, "start_mode": "active", "soft_start_s": 1.0}
@@ -15,7 +15,7 @@ PARAMS = {"rate_hz": 50.0, "watchdog_timeout_s": 0.5, "start_mode": "active", "s
 
 def pose_control(rig_map: dict, pose: list[float]) -> dict[str, dict]:
     """Emulator states that put the joints at `pose` (through each motor's offset)."""
-    order = {j: i for i, j in enumerate(SPEC.joint_names)}
+    order = {j: i for i, j in enumerate(ROBOT.joint_names)}
     out = {}
     for b in rig_map["buses"]:
         for m in b["motors"]:
@@ -27,7 +27,7 @@ def pose_control(rig_map: dict, pose: list[float]) -> dict[str, dict]:
 
 def measured_pose() -> list[float]:
     """Inside the limits and away from the default pose (a jump would show)."""
-    return [j.lower + 0.3 * (j.upper - j.lower) for j in SPEC.joints]
+    return [j.lower + 0.3 * (j.upper - j.lower) for j in ROBOT.joints]
 
 
 def test_active_start_holds_the_measured_pose_and_ramps_the_gains(ros_env, tmp_path):
@@ -40,7 +40,7 @@ def test_active_start_holds_the_measured_pose_and_ramps_the_gains(ros_env, tmp_p
                  what="the first stiff packet at every motor")
         motors = rig.emu_state()["motors"]
         for joint, (key, d, o) in rig.joint_map().items():
-            j = SPEC.joint(joint)
+            j = ROBOT.joint(joint)
             full = expected_rotor(joint, d, o, 0, 0, 0, j.kp, j.kd)["kp"]
             first = motors[key]["first_stiff"]
             assert math.isclose(first["q"], control[key]["q_r"], abs_tol=2 * QUANTUM["q"]), (key, first)
@@ -52,7 +52,7 @@ def test_active_start_holds_the_measured_pose_and_ramps_the_gains(ros_env, tmp_p
         def at_full() -> bool:
             m = rig.emu_state()["motors"]
             return all(math.isclose(m[k]["last_command"]["kp"],
-                                    expected_rotor(n, d, o, 0, 0, 0, SPEC.joint(n).kp, 0)["kp"],
+                                    expected_rotor(n, d, o, 0, 0, 0, ROBOT.joint(n).kp, 0)["kp"],
                                     abs_tol=QUANTUM["kp"])
                        and math.isclose(m[k]["last_command"]["q"], control[k]["q_r"],
                                         abs_tol=2 * QUANTUM["q"])

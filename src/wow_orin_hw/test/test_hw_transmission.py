@@ -17,17 +17,17 @@ from wow_orin_hw.safety import Mode, MotorHealth, Safety, SafetyConfig
 from wow_orin_hw.transmission import JointDrive
 from wow_orin_hw.units import rotor_gains_to_output
 
-SPEC = load_robot()
-GEAR = SPEC.a1.gear_ratio
+ROBOT = load_robot()
+GEAR = ROBOT.a1.gear_ratio
 finite = st.floats(-20, 20, allow_nan=False)
 
 
 def drive(name: str, direction: int = 1, offset: float = 0.0) -> JointDrive:
-    return JointDrive(SPEC.joint(name), GEAR, direction, offset)
+    return JointDrive(ROBOT.joint(name), GEAR, direction, offset)
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.sampled_from(SPEC.joint_names), st.sampled_from([1, -1]), st.floats(-3, 3),
+@given(st.sampled_from(ROBOT.joint_names), st.sampled_from([1, -1]), st.floats(-3, 3),
        finite, finite, finite)
 def test_joint_rotor_joint_round_trip(name: str, direction: int, offset: float, q: float,
                                       dq: float, tau: float) -> None:
@@ -40,7 +40,7 @@ def test_joint_rotor_joint_round_trip(name: str, direction: int, offset: float, 
 
 
 def test_round_trip_through_the_packet_within_one_quantum() -> None:
-    for j in SPEC.joints:
+    for j in ROBOT.joints:
         d = drive(j.name, -1, 0.3)
         r = d.to_rotor(0.4, 1.2, 5.0, j.kp, j.kd)
         cmd = MotorCommand.unpack(MotorCommand(0, 10, r.tau, r.dq, r.q, r.kp, r.kd).pack())
@@ -53,9 +53,9 @@ def test_round_trip_through_the_packet_within_one_quantum() -> None:
 
 
 def test_ratios_come_from_the_joint_table() -> None:
-    assert drive("left_knee").ratio == SPEC.transmissions["knee_belt"]
-    assert drive("right_ankle").ratio == SPEC.transmissions["ankle_bowden"]
-    assert drive("left_hip_yaw").ratio == SPEC.transmissions["direct"]
+    assert drive("left_knee").ratio == ROBOT.transmissions["knee_belt"]
+    assert drive("right_ankle").ratio == ROBOT.transmissions["ankle_bowden"]
+    assert drive("left_hip_yaw").ratio == ROBOT.transmissions["direct"]
     # joint torque = ratio x output torque, joint angle = output angle / ratio
     out = drive("left_knee").joint_to_output(1.0, 2.0, 3.0, 0.0, 0.0)
     assert out[0] == pytest.approx(1.5) and out[1] == pytest.approx(3.0)
@@ -65,7 +65,7 @@ def test_ratios_come_from_the_joint_table() -> None:
 def test_ankle_kp_25_encodes_to_the_expected_K_P() -> None:
     """kp_out = kp_joint / ratio² (torque x ratio, angle / ratio), K_P = kp_out / 9.1² / 26.07."""
     ankle = drive("left_ankle")
-    ratio = SPEC.transmissions["ankle_bowden"]
+    ratio = ROBOT.transmissions["ankle_bowden"]
     r = ankle.to_rotor(0.0, 0.0, 0.0, 25.0, 0.0)
     expected = 25.0 / ratio**2 / GEAR**2 / 26.07
     assert r.kp == pytest.approx(expected, rel=1e-12)
@@ -94,7 +94,7 @@ def _busmap_dict() -> dict:
 
 def test_default_bus_map_is_valid_and_covers_every_joint() -> None:
     bm = load_bus_map()
-    assert sorted(m.joint for _, m in bm.motors()) == sorted(SPEC.joint_names)
+    assert sorted(m.joint for _, m in bm.motors()) == sorted(ROBOT.joint_names)
     assert all(len(b.motors) <= 3 for b in bm.buses)
 
 
@@ -133,13 +133,13 @@ def test_missing_or_broken_file(tmp_path) -> None:
 def test_calibration_writes_a_file_that_zeroes_the_pose(tmp_path) -> None:
     bm = load_bus_map()
     drives = []
-    for j in SPEC.joints:
+    for j in ROBOT.joints:
         m = next(m for _, m in bm.motors() if m.joint == j.name)
         drives.append(JointDrive(j, GEAR, m.direction, 0.0))
-    pose = SPEC.default_pose()
+    pose = ROBOT.default_pose()
     readings = [0.7 * (i - 4) for i in range(len(drives))]  # arbitrary power-up angles
     offsets = compute_offsets(drives, readings, pose)
-    path = write_offsets(tmp_path / "cal" / "a1.yaml", offsets, pose, SPEC.joint_names)
+    path = write_offsets(tmp_path / "cal" / "a1.yaml", offsets, pose, ROBOT.joint_names)
     loaded = load_offsets(path)
     assert loaded == pytest.approx(offsets)
     for d, q_out, q_pose in zip(drives, readings, pose, strict=True):
@@ -151,7 +151,7 @@ def test_calibration_writes_a_file_that_zeroes_the_pose(tmp_path) -> None:
 def _health(**kw) -> list[MotorHealth]:
     base = dict(ok=True, temperature=30.0, error=0, consecutive_failures=0, position=0.0)
     out = []
-    for j in SPEC.joints:
+    for j in ROBOT.joints:
         h = dict(base)
         if kw.get("joint") == j.name:
             h.update({k: v for k, v in kw.items() if k != "joint"})
@@ -192,7 +192,7 @@ def test_safety_derate_watchdog_estop_bad_command() -> None:
     s = _active()
     scale = s.update(0.0, _health(joint="left_ankle", temperature=75.0))
     assert s.mode == Mode.ACTIVE and s.derate
-    assert scale[SPEC.joint_names.index("left_ankle")] == 0.5 and min(
+    assert scale[ROBOT.joint_names.index("left_ankle")] == 0.5 and min(
         scale[:4]) == 1.0
     s.update(0.5, _health())
     assert s.mode == Mode.DAMPING and "watchdog" in s.reason

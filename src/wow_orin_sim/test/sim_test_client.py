@@ -20,8 +20,8 @@ from std_srvs.srv import SetBool, Trigger
 
 from wow_orin_description import load_robot
 
-SPEC = load_robot()
-NAMES = SPEC.joint_names
+ROBOT = load_robot()
+NAMES = ROBOT.joint_names
 
 
 def _sec(stamp) -> float:

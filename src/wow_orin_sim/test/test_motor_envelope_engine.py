@@ -12,22 +12,22 @@ from wow_orin_description.mjcf import build_mjcf
 from wow_orin_sim.config import EngineConfig, RandomizationConfig
 from wow_orin_sim.engine import BatchedEngine
 
-SPEC = load_robot()
+ROBOT = load_robot()
 DESIGNS = np.array([[0.31, 0.36], [0.25, 0.38]])
 
 
 def dofs(m: mujoco.MjModel) -> np.ndarray:
-    return np.array([m.jnt_dofadr[m.joint(j.name).id] for j in SPEC.joints])
+    return np.array([m.jnt_dofadr[m.joint(j.name).id] for j in ROBOT.joints])
 
 
 def test_engine_models_have_the_back_emf_damping() -> None:
     e = BatchedEngine(DESIGNS, EngineConfig(n_threads=1))
     ref = mujoco.MjModel.from_xml_string(build_mjcf(0.31, 0.36))
     np.testing.assert_allclose(e.models[0].dof_damping, ref.dof_damping)
-    emf = np.array([j.back_emf_damping for j in SPEC.joints])
-    np.testing.assert_allclose(e.models[1].dof_damping[dofs(e.models[1])], SPEC.joint_damping + emf, rtol=1e-5)
-    coupled = e.models[0].jnt_dofadr[e.models[0].joint(SPEC.coupled_joint).id]
-    assert e.models[0].dof_damping[coupled] == pytest.approx(SPEC.joint_damping)
+    emf = np.array([j.back_emf_damping for j in ROBOT.joints])
+    np.testing.assert_allclose(e.models[1].dof_damping[dofs(e.models[1])], ROBOT.joint_damping + emf, rtol=1e-5)
+    coupled = e.models[0].jnt_dofadr[e.models[0].joint(ROBOT.coupled_joint).id]
+    assert e.models[0].dof_damping[coupled] == pytest.approx(ROBOT.joint_damping)
 
 
 def test_randomised_motors_still_stop_at_the_speed_limit() -> None:
@@ -37,10 +37,10 @@ def test_randomised_motors_still_stop_at_the_speed_limit() -> None:
     dr = RandomizationConfig(enabled=True)
     e = BatchedEngine(np.repeat(DESIGNS, 4, axis=0), EngineConfig(n_threads=1, randomization=dr), seed=2)
     e.randomize()
-    limit = np.array([j.velocity_limit for j in SPEC.joints])
-    emf = np.array([j.back_emf_damping for j in SPEC.joints])
+    limit = np.array([j.velocity_limit for j in ROBOT.joints])
+    emf = np.array([j.back_emf_damping for j in ROBOT.joints])
     for i, m in enumerate(e.models):
         torque = m.actuator_forcerange[:, 1]
-        back_emf = m.dof_damping[dofs(m)] - SPEC.joint_damping * e.damping_scale[i]
+        back_emf = m.dof_damping[dofs(m)] - ROBOT.joint_damping * e.damping_scale[i]
         np.testing.assert_allclose(back_emf, emf * e.motor_strength[i], rtol=1e-5)  # the MJCF writes 6 digits
         np.testing.assert_allclose(torque / back_emf, limit, rtol=1e-5)  # the MJCF writes 6 digits

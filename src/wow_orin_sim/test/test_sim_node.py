@@ -15,8 +15,8 @@ from sim_test_client import Client, _start, _stop
 
 from wow_orin_description import load_robot
 
-SPEC = load_robot()
-NAMES = SPEC.joint_names
+ROBOT = load_robot()
+NAMES = ROBOT.joint_names
 
 @pytest.fixture(scope="module")
 def live(ros_env_module, sim_node_exe) -> Iterator[tuple[subprocess.Popen, Client]]:
@@ -61,13 +61,13 @@ def test_rates_200hz_and_clock_advances(live) -> None:
             break
     assert wall_ok, rates
     q = c.last_js()[2]
-    assert np.allclose(q, SPEC.default_pose(SPEC.nominal_thigh, SPEC.nominal_shin), atol=0.05)
+    assert np.allclose(q, ROBOT.default_pose(ROBOT.nominal_thigh, ROBOT.nominal_shin), atol=0.05)
     assert proc.poll() is None
 
 
 def test_commands_move_joints_to_targets(live) -> None:
     _, c = live
-    target = np.array(SPEC.default_pose(SPEC.nominal_thigh, SPEC.nominal_shin))
+    target = np.array(ROBOT.default_pose(ROBOT.nominal_thigh, ROBOT.nominal_shin))
     yaw = [NAMES.index("left_hip_yaw"), NAMES.index("right_hip_yaw")]
     target[yaw] = 0.3
     for _ in range(50):  # 1 s at 50 Hz
@@ -82,7 +82,7 @@ def test_bad_commands_rejected_while_publishing(live) -> None:
     with c.lock:
         rejected0 = max(int(d["rejected_commands"]) for d in c.diag)
     q_before = c.last_js()[2]
-    good = SPEC.default_pose(SPEC.nominal_thigh, SPEC.nominal_shin)
+    good = ROBOT.default_pose(ROBOT.nominal_thigh, ROBOT.nominal_shin)
     c.send(good, names=[*NAMES[:-1], "tail_joint"])  # unknown joint
     c.send(good[:5])  # 9 names, 5 positions
     c.send([float("nan")] + good[1:])  # NaN
@@ -112,7 +112,7 @@ def test_reset_restores_default_pose(live) -> None:
     t_reset = float(msg.split("sim time ")[1].split(" s")[0])
     c.wait(lambda: c.last_js()[1] > t_reset + 0.05)
     q = c.last_js()[2]
-    assert np.allclose(q, SPEC.default_pose(SPEC.nominal_thigh, SPEC.nominal_shin), atol=0.03), q
+    assert np.allclose(q, ROBOT.default_pose(ROBOT.nominal_thigh, ROBOT.nominal_shin), atol=0.03), q
     assert c.clock[-1] >= clock_before  # sim time never jumps back
     c.wait(lambda: c.diag[-1]["mode"] == "holding default pose", 5.0)
 

@@ -7,7 +7,7 @@ import json
 import time
 
 import numpy as np
-from sim_test_client import SPEC, Client, _start, _stop
+from sim_test_client import ROBOT, Client, _start, _stop
 
 from wow_orin_sim.sim_node import read_bundle
 
@@ -19,7 +19,7 @@ def test_lockstep_same_commands_same_states_and_bundle(ros_env_module, sim_node_
                   f"bundle:={tmp_path}")
     c = Client()
     try:
-        pose = np.array(SPEC.default_pose(0.28, 0.38))
+        pose = np.array(ROBOT.default_pose(0.28, 0.38))
         c.wait(lambda: c.cmd.get_subscription_count() > 0 and c.reset_cli.service_is_ready(), 30.0)
         c.wait(lambda: len(c.diag) > 0, 10.0)
         time.sleep(0.3)  # let the /joint_states best-effort match settle
