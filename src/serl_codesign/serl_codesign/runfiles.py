@@ -13,12 +13,13 @@ import json
 import math
 import pickle
 import re
-import reprlib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
+
+from wow_orin_runtime.argtypes import short
 
 MAX_JSON_BYTES = 64 << 20
 # rsl_rl imports and calls whatever a config's class_name names (and resolves other dotted
@@ -35,19 +36,13 @@ PLAIN_WORD = re.compile(r"[A-Za-z0-9_\-]{0,64}")
 NUMPY_ARRAY_GLOBALS = [np.ndarray, np.dtype, np._core.multiarray._reconstruct,
                        *(type(np.dtype(t)) for t in (np.float64, np.float32, np.int64, np.int32))]
 
-_repr = reprlib.Repr()
-_repr.maxstring, _repr.maxother, _repr.maxlist, _repr.maxdict, _repr.maxlevel = 60, 60, 4, 4, 2
 
 
 class RunFileError(ValueError):
     """A missing, unreadable, unsafe or malformed run file (one line naming it)."""
 
 
-def _show(v: Any) -> str:
-    try:
-        return _repr.repr(v)
-    except Exception:  # noqa: BLE001 - a message must never fail
-        return f"<{type(v).__name__}>"
+_show = short  # an untrusted value for a message, never formatted whole
 
 
 def _first_line(e: BaseException) -> str:

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import reprlib
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,6 +20,7 @@ import yaml
 from wow_orin_description import load_robot
 from wow_orin_description.robot import RobotSpec
 from wow_orin_hw.a1_protocol import MOTOR_IDS
+from wow_orin_runtime.argtypes import short
 
 TRANSPORTS = ("serial", "can")
 DEFAULT_BAUD = 4_800_000
@@ -28,10 +28,7 @@ MAX_MOTORS_PER_BUS = 3
 DEFAULT_BUS_MAP = Path(__file__).with_name("buses.yaml")
 MAX_FILE_BYTES = 1 << 20  # a bus map or calibration file is a few hundred bytes
 
-_short = reprlib.Repr()
-_short.maxstring = _short.maxother = 60
-_short.maxlist = _short.maxdict = 10
-_r = _short.repr  # error messages never format an untrusted value whole
+_r = short  # error messages never format an untrusted value whole
 
 
 def _name(path: object) -> str:

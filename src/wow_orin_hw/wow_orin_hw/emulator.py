@@ -26,7 +26,6 @@ import collections
 import json
 import math
 import os
-import reprlib
 import signal
 import sys
 import threading
@@ -49,6 +48,7 @@ from wow_orin_hw.a1_protocol import (
 from wow_orin_hw.config import BusConfig, BusMap, load_bus_map
 from wow_orin_hw.transport import CanTransport, FdTransport, Transport, TransportError
 from wow_orin_hw.units import KD_FACTOR, KP_FACTOR
+from wow_orin_runtime.argtypes import short
 
 SHORT_REPLY = 67  # the field failure of docs/a1_protocol.md#behaviour-worth-knowing
 HISTORY = 32  # commands per motor kept in the state (tests read the last packets)
@@ -57,8 +57,6 @@ MAX_DELAY_S = 1.0
 MAX_Q_R = 1e5  # rad at the rotor (the reply's position field spans about +-8e5)
 MAX_DQ_R = 250.0  # rad/s at the rotor (the speed field spans +-256)
 
-_short = reprlib.Repr()
-_short.maxstring = _short.maxother = 40
 
 
 class ControlError(ValueError):
@@ -174,9 +172,9 @@ class EmulatedMotor:
 def _number(v: Any, where: str, lo: float, hi: float, integer: bool = False) -> Any:
     if isinstance(v, bool) or not isinstance(v, int if integer else int | float):
         raise ControlError(f"{where}: expected {'an integer' if integer else 'a number'}, "
-                           f"got {_short.repr(v)}")
+                           f"got {short(v)}")
     if not (math.isfinite(v) and lo <= v <= hi):
-        raise ControlError(f"{where}: must be a finite value in [{lo:g}, {hi:g}], got {_short.repr(v)}")
+        raise ControlError(f"{where}: must be a finite value in [{lo:g}, {hi:g}], got {short(v)}")
     return v if integer else float(v)
 
 
@@ -205,7 +203,7 @@ class EmulatedBus:
                 self.errors += 1
                 if self.errors == 1:
                     _report(f"bus {self.config.name}: error while answering "
-                            f"({type(e).__name__}: {_short.repr(str(e))}); still serving")
+                            f"({type(e).__name__}: {short(str(e))}); still serving")
 
     def _serve_one(self) -> None:
         tr = self.transport
@@ -310,10 +308,10 @@ class Emulator:
             raise ControlError("expected a JSON object")
         unknown = set(control) - {"seq", "motors"}
         if unknown:
-            raise ControlError(f"unknown field(s) {_short.repr(sorted(map(str, unknown)))}")
+            raise ControlError(f"unknown field(s) {short(sorted(map(str, unknown)))}")
         seq = control.get("seq", self.control_seq + 1)
         if not isinstance(seq, int) or isinstance(seq, bool):
-            raise ControlError(f"seq: expected an integer, got {_short.repr(seq)}")
+            raise ControlError(f"seq: expected an integer, got {short(seq)}")
         entries = control.get("motors", {})
         if not isinstance(entries, dict):
             raise ControlError("motors: expected an object of motor keys such as 'bus0/1'")
@@ -321,13 +319,13 @@ class Emulator:
         out: dict[str, tuple[Faults, dict[str, Any]]] = {}
         for key, e in entries.items():
             if key not in keys:
-                raise ControlError(f"motors: {_short.repr(key)} is not a motor of this bus map")
+                raise ControlError(f"motors: {short(key)} is not a motor of this bus map")
             if not isinstance(e, dict):
                 raise ControlError(f"motors.{key}: expected an object")
             faults: dict[str, Any] = {}
             state: dict[str, Any] = {}
             for k, v in e.items():
-                where = f"motors.{key}.{_short.repr(k)}"
+                where = f"motors.{key}.{short(k)}"
                 if k in ("drop_every", "crc_every", "short_every"):
                     faults[k] = _number(v, where, 0, 1_000_000, integer=True)
                 elif k == "delay_s":
@@ -336,7 +334,7 @@ class Emulator:
                     faults[k] = int(_number(v, where, -128, 127))
                 elif k in ("overheat", "disconnected", "frozen"):
                     if not isinstance(v, bool):
-                        raise ControlError(f"{where}: expected true or false, got {_short.repr(v)}")
+                        raise ControlError(f"{where}: expected true or false, got {short(v)}")
                     (state if k == "frozen" else faults)[k] = v
                 elif k == "q_r":
                     state[k] = _number(v, where, -MAX_Q_R, MAX_Q_R)
@@ -385,7 +383,7 @@ class Emulator:
             try:
                 control = json.loads(text)
             except (ValueError, RecursionError) as e:
-                raise ControlError(f"not valid JSON ({_short.repr(str(e))})") from None
+                raise ControlError(f"not valid JSON ({short(str(e))})") from None
             if isinstance(control, dict) and control.get("seq") == self.control_seq \
                     and not self.control_error:
                 return  # applied already
@@ -405,7 +403,7 @@ class Emulator:
             Path(tmp).write_text(json.dumps(self.state()))
             os.replace(tmp, self.state_file)
         except (OSError, ValueError) as e:
-            why = f"state file {self.state_file}: {type(e).__name__}: {_short.repr(str(e))}"
+            why = f"state file {self.state_file}: {type(e).__name__}: {short(str(e))}"
             if why != self.file_error:
                 _report(why)
             self.file_error = why

@@ -38,7 +38,6 @@ import math
 import os
 import platform
 import re
-import reprlib
 import shutil
 import tempfile
 import xml.etree.ElementTree as ET
@@ -59,6 +58,7 @@ from wow_orin_description.robot import DesignError, RobotSpec, check_design
 from wow_orin_description.urdf import build_urdf
 from wow_orin_policy.networks import ACTION_DIM, VELOCITY_DIM, DeployableStudent, StudentLayout, student_from_weights
 from wow_orin_policy.observation import OBS_DIM, ObservationConfig
+from wow_orin_runtime.argtypes import short
 
 FORMAT_VERSION = 2  # 1: TorchScript student.pt (code; no longer loaded)
 DESIGN_FILE = "design.json"
@@ -103,17 +103,7 @@ LIMITS: dict[str, tuple[float, float]] = {
 }
 TASK_NAME = re.compile(r"[A-Za-z0-9_\-]{1,64}")
 
-_repr = reprlib.Repr()
-_repr.maxlevel, _repr.maxlist, _repr.maxdict, _repr.maxtuple = 2, 4, 4, 4
-_repr.maxstring, _repr.maxother, _repr.maxlong = 40, 40, 24
-
-
-def _show(v: Any) -> str:
-    """An untrusted value for a message: abbreviated (bounded length, depth and items)."""
-    try:
-        return _repr.repr(v)
-    except Exception:  # noqa: BLE001 - a hostile object must not break the error path
-        return f"<{type(v).__name__}>"
+_show = short  # an untrusted value for a message: abbreviated (bounded length, depth and items)
 
 
 class BundleError(ValueError):
@@ -276,7 +266,7 @@ class _NoAliasDumper(yaml.SafeDumper):
 
 # -- loader ----------------------------------------------------------------------------------
 def _where(root: Path) -> str:
-    return _repr.repr(str(root)).strip("'") if len(str(root)) > 200 else str(root)
+    return _show(str(root)).strip("'") if len(str(root)) > 200 else str(root)
 
 
 def _err(root: Path, file: str, fld: str | None, msg: str) -> BundleError:

@@ -27,7 +27,6 @@ control tick, so each step sees exactly the state the command answers.
 from __future__ import annotations
 
 import math
-import reprlib
 import sys
 import time
 from enum import Enum
@@ -49,19 +48,13 @@ from wow_orin_policy import observation as obs_lib
 from wow_orin_policy.bundle import BundleError, load_bundle
 from wow_orin_policy.estimator import VelocityFilter
 from wow_orin_policy.networks import ACTION_DIM
+from wow_orin_runtime.argtypes import short
 from wow_orin_runtime.lifecycle import ParameterError, run_node
 from wow_orin_runtime.parameters import declare
 
 DIAG_PERIOD_S = 0.5
 SENSOR_TIMEOUT_S = 0.1  # 5 control periods at 50 Hz: late samples run on, silence damps
-# name: (low, high, low excluded) of the float parameters
-_repr = reprlib.Repr()
-_repr.maxstring, _repr.maxother = 120, 60
-
-
-def _show(v) -> str:
-    """A value for the log: abbreviated, never formatted whole."""
-    return _repr.repr(v)
+_show = short  # a value for the log: abbreviated, never formatted whole
 USAGE = """usage: policy_node --ros-args -p bundle:=DIR [-p name:=value ...]
 
 Runs a design bundle's student: /joint_states, /imu/data, /cmd_vel in; /joint_commands out.

@@ -18,11 +18,16 @@ _short = reprlib.Repr()
 _short.maxstring = _short.maxother = 40
 _short.maxlevel = 3  # a YAML alias bomb is a few levels of shared lists: never expanded
 _short.maxlist = _short.maxtuple = _short.maxdict = _short.maxset = 4
+_short.maxlong = 24
 
 
 def short(value: object) -> str:
-    """repr of an untrusted value, cut to at most 120 characters."""
-    text = _short.repr(value)
+    """repr of an untrusted value, cut to at most 120 characters (the one helper every
+    error message of the project uses for input it did not write)."""
+    try:
+        text = _short.repr(value)
+    except Exception:  # noqa: BLE001 - a hostile object must not break the error path
+        return f"<{type(value).__name__}>"
     return text if len(text) <= 120 else text[:117] + "..."
 
 
