@@ -8,12 +8,15 @@ the summary. Each step is skipped when its output exists, so a rerun after a cra
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Sequence
 from pathlib import Path
 
 from serl_codesign.jobs import Job, run_jobs
 
 ANSWERS = ("paper_rule", "history_fit")
+GOAL_M = 0.03  # the seeds' history_fit answers should lie this close, per leg segment
+LEGS = ("thigh", "shin")
 
 
 def seed_dir(out: Path, seed: int) -> Path:
@@ -69,7 +72,28 @@ def _pair(d: dict) -> list[float]:
 def _spread(pairs: list[list[float]]) -> dict[str, float]:
     """max - min over the seeds, per leg segment (m)."""
     return {leg: round(max(p[k] for p in pairs) - min(p[k] for p in pairs), 3)
-            for k, leg in enumerate(("thigh", "shin"))}
+            for k, leg in enumerate(LEGS)}
+
+
+def noise_budget(history_fit: dict, goal_m: float = GOAL_M) -> dict:
+    """What limits one run's history_fit answer: the fitness noise per individual (the fit's
+    residual std), the surface's curvature near its maximum, and the 5-95 % bootstrap width.
+    The width shrinks as 1/sqrt(samples), so `n_samples_for_goal` is the number of fitted
+    (design, reward) samples at which the wider leg's width would be `goal_m`. An interval
+    that touches the design space's bound is cut there (`at_bound`), so its width is a lower
+    bound."""
+    n = int(history_fit["n_samples"])
+    widths, at_bound = {}, []
+    bounds = history_fit.get("bounds_m", [[None, None], [None, None]])
+    for k, leg in enumerate(LEGS):
+        lo, hi = history_fit["interval"][f"{leg}_m"]
+        widths[leg] = round(hi - lo, 4)
+        if any(b is not None and abs(v - b) < 1e-6 for v, b in zip((lo, hi), bounds[k], strict=True)):
+            at_bound.append(leg)
+    worst = max(widths.values())
+    return {"residual_std": history_fit["residual_std"], "hessian_per_m2": history_fit["hessian_per_m2"],
+            "n_samples": n, "interval_width_m": widths, "at_bound": at_bound,
+            "n_samples_for_goal": max(n, math.ceil(n * (worst / goal_m) ** 2))}
 
 
 def summarize(out: Path, seeds: Sequence[int]) -> dict:
@@ -83,13 +107,16 @@ def summarize(out: Path, seeds: Sequence[int]) -> dict:
             answers[a].append(_pair(best[a]))
         opt = json.loads((run / "sweep.json").read_text())["grid_optimum"]
         sweeps.append({"seed": seed, "optimum": _pair(opt), "interval": opt["interval_5_95"]})
-    hist_intervals = [json.loads((seed_dir(out, s) / "best_design.json").read_text())["history_fit"].get("interval")
-                      for s in seeds]
+    fits = [json.loads((seed_dir(out, s) / "best_design.json").read_text())["history_fit"] for s in seeds]
+    spread = {a: _spread(answers[a]) for a in ANSWERS}
     return {
         "seeds": list(seeds),
         "answers": answers,
-        "history_fit_intervals": hist_intervals,
-        "spread_m": {a: _spread(answers[a]) for a in ANSWERS},
+        "history_fit_intervals": [f.get("interval") for f in fits],
+        "spread_m": spread,
+        "goal_m": GOAL_M,
+        "goal_met": len(seeds) > 1 and all(spread["history_fit"][leg] <= GOAL_M + 1e-9 for leg in LEGS),
+        "noise_budget": [{"seed": s, **noise_budget(f)} for s, f in zip(seeds, fits, strict=True)],
         "sweeps": sweeps,
         "sweep_spread_m": _spread([s["optimum"] for s in sweeps]),
     }

@@ -23,8 +23,24 @@ def test_two_seeds_give_a_replication_summary_and_a_rerun_skips_them(tmp_path) -
         assert spread["thigh"] == round(abs(pairs[0][0] - pairs[1][0]), 3)
         assert spread["shin"] == round(abs(pairs[0][1] - pairs[1][1]), 3)
     assert [s["seed"] for s in saved["sweeps"]] == [0, 1]
+    assert [b["seed"] for b in saved["noise_budget"]] == [0, 1]
+    assert saved["goal_met"] == all(saved["spread_m"]["history_fit"][leg] <= 0.03 for leg in ("thigh", "shin"))
     for seed in (0, 1):
         assert (out / f"seed{seed}" / "metrics.json").exists()
     stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*.json") if p.name != "replication.json"}
     replicate("locomotion", "smoke", [0, 1], out, **SHORT)  # everything exists: nothing reruns
     assert stamps == {p: p.stat().st_mtime_ns for p in stamps}
+
+
+def test_noise_budget_scales_the_sample_size_to_the_goal_width() -> None:
+    from serl_codesign.replication import GOAL_M, noise_budget
+
+    fit = {"n_samples": 320, "residual_std": 0.08, "hessian_per_m2": [[-12.0, -12.0], [-12.0, -27.0]],
+           "interval": {"thigh_m": [0.316, 0.40], "shin_m": [0.30, 0.33]}, "bounds_m": [[0.21, 0.40], [0.20, 0.40]]}
+    budget = noise_budget(fit)
+    assert budget["interval_width_m"] == {"thigh": 0.084, "shin": 0.03}
+    assert budget["at_bound"] == ["thigh"]  # the thigh's interval is cut at 0.40: its width is a lower bound
+    # width ~ 1/sqrt(n): 0.084 m -> 0.03 m needs (0.084 / 0.03)^2 = 7.84 x the samples
+    assert budget["n_samples_for_goal"] == 2509
+    narrow = noise_budget({**fit, "interval": {"thigh_m": [0.30, 0.32], "shin_m": [0.30, 0.31]}})
+    assert narrow["n_samples_for_goal"] == 320 and narrow["at_bound"] == [] and GOAL_M == 0.03
