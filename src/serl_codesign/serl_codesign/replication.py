@@ -96,6 +96,26 @@ def noise_budget(history_fit: dict, goal_m: float = GOAL_M) -> dict:
             "n_samples_for_goal": max(n, math.ceil(n * (worst / goal_m) ** 2))}
 
 
+def pooled_history_fit(out: Path, seeds: Sequence[int], fraction: float = 0.5) -> dict:
+    """history_fit over every seed at once: the later `fraction` of each seed's evolution,
+    each (seed, generation) with its own offset (teachers and generations differ in level,
+    not in which design they favour). It has the seeds' samples together, so it is the
+    replication's answer and the one the bundle is built from."""
+    from serl_codesign.evolution import history_fit
+    from serl_codesign.plots import read_history
+
+    designs: list = []
+    rewards: list = []
+    for seed in seeds:
+        h = read_history(seed_dir(out, seed) / "history.csv")
+        rows = h.evolution_rows()
+        later = rows[len(rows) - math.ceil(len(rows) * fraction):]
+        designs += [h.designs[k] for k in later]
+        rewards += [h.rewards[k] for k in later]
+    fit = history_fit(designs, rewards, fraction=1.0)
+    return fit.to_dict(tuple(round(float(v), 2) for v in fit.optimum))
+
+
 def summarize(out: Path, seeds: Sequence[int]) -> dict:
     """replication.json from the finished seed runs under `out`."""
     answers: dict[str, list[list[float]]] = {a: [] for a in ANSWERS}
@@ -109,6 +129,7 @@ def summarize(out: Path, seeds: Sequence[int]) -> dict:
         sweeps.append({"seed": seed, "optimum": _pair(opt), "interval": opt["interval_5_95"]})
     fits = [json.loads((seed_dir(out, s) / "best_design.json").read_text())["history_fit"] for s in seeds]
     spread = {a: _spread(answers[a]) for a in ANSWERS}
+    pooled = pooled_history_fit(out, seeds)
     return {
         "seeds": list(seeds),
         "answers": answers,
@@ -117,6 +138,7 @@ def summarize(out: Path, seeds: Sequence[int]) -> dict:
         "goal_m": GOAL_M,
         "goal_met": len(seeds) > 1 and all(spread["history_fit"][leg] <= GOAL_M + 1e-9 for leg in LEGS),
         "noise_budget": [{"seed": s, **noise_budget(f)} for s, f in zip(seeds, fits, strict=True)],
+        "pooled_history_fit": {**pooled, "noise_budget": noise_budget(pooled)},
         "sweeps": sweeps,
         "sweep_spread_m": _spread([s["optimum"] for s in sweeps]),
     }

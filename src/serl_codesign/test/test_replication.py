@@ -24,6 +24,9 @@ def test_two_seeds_give_a_replication_summary_and_a_rerun_skips_them(tmp_path) -
         assert spread["shin"] == round(abs(pairs[0][1] - pairs[1][1]), 3)
     assert [s["seed"] for s in saved["sweeps"]] == [0, 1]
     assert [b["seed"] for b in saved["noise_budget"]] == [0, 1]
+    pooled = saved["pooled_history_fit"]  # both seeds' later generations in one fit
+    assert pooled["n_samples"] == sum(b["n_samples"] for b in saved["noise_budget"])
+    assert 0.2 <= pooled["thigh_m"] <= 0.4 and 0.2 <= pooled["shin_m"] <= 0.4
     assert saved["goal_met"] == all(saved["spread_m"]["history_fit"][leg] <= 0.03 for leg in ("thigh", "shin"))
     for seed in (0, 1):
         assert (out / f"seed{seed}" / "metrics.json").exists()
