@@ -3,7 +3,8 @@
 ``plot_history`` reads history.csv (one row per evolution iteration) and draws the paper's
 reward/fitness curve beside the fitted fitness surface with both design answers (the
 paper's rule and ``history_fit`` with its interval), the thigh/shin length curve and the
-population's length distribution; ``plot_sweep`` draws the reward over the whole design grid (paper Figs.
+population's length distribution; ``plot_replication`` puts several seeds' answers on the
+design space; ``plot_sweep`` draws the reward over the whole design grid (paper Figs.
 base3D/speed3D) with the GA's answer on it. The Agg backend is forced so this runs on
 headless training machines.
 """
@@ -26,7 +27,7 @@ import numpy as np  # noqa: E402
 
 from serl_codesign.evolution import HISTORY_REQUIRED, design_bounds, history_fit  # noqa: E402
 
-__all__ = ["HISTORY_COLUMNS", "HistoryData", "plot_history", "plot_sweep", "read_history"]
+__all__ = ["HISTORY_COLUMNS", "HistoryData", "plot_history", "plot_replication", "plot_sweep", "read_history"]
 
 HISTORY_COLUMNS = HISTORY_REQUIRED  # what read_history needs (evolution.HISTORY_FIELDS)
 _DPI = 120
@@ -312,3 +313,43 @@ def _nearest_reward(
     i = int(np.argmin(np.abs(thigh - design[0])))
     j = int(np.argmin(np.abs(shin - design[1])))
     return float(reward[i, j])
+
+
+_SEED_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
+
+
+def plot_replication(summary: dict[str, Any], out_png: Path, paper: tuple[float, float] | None = (0.31, 0.36)) -> Path:
+    """replication.json on the design space: per seed its history_fit answer with the 5-95 %
+    interval (a box), its paper-rule answer and its fitness sweep's optimum; the pooled
+    answer of all seeds; the paper's design. Whether the seeds agree is visible at a glance."""
+    (t0, t1), (s0, s1) = design_bounds()
+    fig, ax = plt.subplots(figsize=(6.5, 6), constrained_layout=True)
+    for k, seed in enumerate(summary["seeds"]):
+        c = _SEED_COLOURS[k % len(_SEED_COLOURS)]
+        hf, pr = summary["answers"]["history_fit"][k], summary["answers"]["paper_rule"][k]
+        iv = summary["history_fit_intervals"][k]
+        ax.add_patch(plt.Rectangle((iv["thigh_m"][0], iv["shin_m"][0]), iv["thigh_m"][1] - iv["thigh_m"][0],
+                                   iv["shin_m"][1] - iv["shin_m"][0], fc=c, alpha=0.12, ec=c, lw=1))
+        ax.plot(*hf, "o", ms=10, color=c, mec="k", label=f"seed {seed}: history_fit ({hf[0]:.2f}, {hf[1]:.2f})")
+        ax.plot(*pr, "^", ms=8, color=c, mec="k", label=f"seed {seed}: paper rule ({pr[0]:.2f}, {pr[1]:.2f})")
+        opt = summary["sweeps"][k]["optimum"]
+        ax.plot(*opt, "s", ms=8, color=c, mfc="none", mew=2,
+                label=f"seed {seed}: sweep optimum ({opt[0]:.2f}, {opt[1]:.2f})")
+    pooled = summary.get("pooled_history_fit")
+    if pooled:
+        ax.plot(pooled["thigh_m"], pooled["shin_m"], "*", ms=18, color="gold", mec="k",
+                label=f"pooled history_fit ({pooled['thigh_m']:.2f}, {pooled['shin_m']:.2f})")
+    if paper is not None:
+        ax.plot(*paper, "X", ms=12, color="k", label=f"paper ({paper[0]:.2f}, {paper[1]:.2f})")
+    ax.plot([t0, t1], [t0, t1], ":", color="grey", lw=1, label="thigh = shin")
+    ax.set_xlim(t0 - 0.005, t1 + 0.005)
+    ax.set_ylim(s0 - 0.005, s1 + 0.005)
+    ax.set_aspect("equal")
+    ax.set_xlabel("thigh length [m]")
+    ax.set_ylabel("shin length [m]")
+    spread = summary["spread_m"]["history_fit"]
+    ax.set_title(f"{summary.get('task', '')}: {len(summary['seeds'])} seeds, history_fit spread "
+                 f"{spread['thigh']:.2f} / {spread['shin']:.2f} m (boxes: 5-95 %)", fontsize="medium")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="x-small")
+    fig.set_size_inches(10, 6)
+    return _save(fig, Path(out_png))

@@ -2,8 +2,9 @@
 its fitness sweep and `serl evaluate`, then the answers side by side (replication.json).
 
 Layout: OUT/seed<k>/ holds one run (evolve, sweep.json, metrics.json); OUT/replication.json
-the summary. Each step is skipped when its output exists, so a rerun after a crash resumes
-(an interrupted evolution resumes from its checkpoint)."""
+the summary, OUT/replication.png the answers on the design space. Each step is skipped when
+its output exists, so a rerun after a crash resumes (an interrupted evolution resumes from its
+checkpoint)."""
 
 from __future__ import annotations
 
@@ -161,4 +162,10 @@ def replicate(task: str, preset_name: str, seeds: Sequence[int], out: Path, swee
             run_seed(task, preset_name, seed, str(out), sweep_args, evaluate_args)
     summary = {"task": task, "preset": preset_name, **summarize(out, seeds)}
     (out / "replication.json").write_text(json.dumps(summary, indent=2))
+    from serl_codesign.plots import plot_replication
+    from wow_orin_description import load_robot
+
+    robot = load_robot()  # the built Wow Orin is the paper's locomotion answer; max_velocity has no point
+    paper = (robot.nominal_thigh, robot.nominal_shin) if task == "locomotion" else None
+    plot_replication(summary, out / "replication.png", paper=paper)
     return summary

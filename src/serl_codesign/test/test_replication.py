@@ -30,6 +30,7 @@ def test_two_seeds_give_a_replication_summary_and_a_rerun_skips_them(tmp_path) -
     assert saved["goal_met"] == all(saved["spread_m"]["history_fit"][leg] <= 0.03 for leg in ("thigh", "shin"))
     for seed in (0, 1):
         assert (out / f"seed{seed}" / "metrics.json").exists()
+    assert (out / "replication.png").stat().st_size > 10_000
     stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*.json") if p.name != "replication.json"}
     replicate("locomotion", "smoke", [0, 1], out, **SHORT)  # everything exists: nothing reruns
     assert stamps == {p: p.stat().st_mtime_ns for p in stamps}
