@@ -8,6 +8,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from wow_orin_description.robot import RobotSpec
 
 
@@ -77,3 +79,25 @@ def standing_base_height(spec: RobotSpec, thigh: float, shin: float) -> float:
     sole_z = cz - lz
     depth = max(x * math.sin(a_foot) - sole_z * math.cos(a_foot) for x in (cx - lx, cx + lx))
     return drop + depth
+
+
+def rod(mass: float, length: float, radius: float, com: tuple[float, float, float]) -> Inertial:
+    """A uniform rod along z (a link, an arm) with its COM at `com`."""
+    transverse = mass * (3.0 * radius * radius + length * length) / 12.0
+    return Inertial(mass, com, (transverse, transverse, mass * radius * radius / 2.0))
+
+
+def box(mass: float, size: tuple[float, float, float], com: tuple[float, float, float]) -> Inertial:
+    return Inertial(mass, com, box_inertia(mass, size))
+
+
+def merge(parts: list[Inertial]) -> tuple[float, tuple[float, float, float], np.ndarray]:
+    """Bodies welded together (H1's torso and arms on its pelvis): total mass, COM and the
+    3x3 inertia about that COM (parallel-axis theorem, axes aligned)."""
+    mass = sum(p.mass for p in parts)
+    com = sum(p.mass * np.asarray(p.com) for p in parts) / mass
+    inertia = np.zeros((3, 3))
+    for p in parts:
+        d = np.asarray(p.com) - com
+        inertia += np.diag(p.diag) + p.mass * (d @ d * np.eye(3) - np.outer(d, d))
+    return float(mass), tuple(float(x) for x in com), inertia  # type: ignore[return-value]

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from wow_orin_description import geometry
-from wow_orin_description.geometry import Inertial
+from wow_orin_description import mjcf_parts as parts
 from wow_orin_description.robot import RobotSpec, check_design, load_robot
 
 Coupling = Literal["parallel", "mirror"]
@@ -62,12 +62,8 @@ def roll_range(spec: RobotSpec, coupling: Coupling) -> tuple[float, float]:
     return max(j.lower, -j.upper), min(j.upper, -j.lower)
 
 
-def _f(*xs: float) -> str:
-    return " ".join(f"{x:.6g}" for x in xs)
-
-
-def _inertial(i: Inertial) -> str:
-    return f'<inertial pos="{_f(*i.com)}" mass="{i.mass:.6g}" diaginertia="{_f(*i.diag)}"/>'
+_f = parts.f
+_inertial = parts.inertial
 
 
 def joint_damping(spec: RobotSpec, name: str, motor_envelope: bool = True) -> float:
@@ -127,12 +123,7 @@ def _leg(spec: RobotSpec, side: str, thigh: float, shin: float, coupling: Coupli
               {_joint_xml(spec, f"{side}_ankle", (0, 1, 0), (j["ankle"].lower, j["ankle"].upper),
                           j["ankle"].armature, env)}
               {_inertial(geometry.foot(spec))}
-              <geom name="{side}_foot_geom" class="contact" type="box" pos="{_f(*fc)}"
-                    size="{_f(*(x / 2 for x in g.foot_size))}"/>
-              <site name="{side}_foot" pos="{_f(fc[0], 0, fc[2] - g.foot_size[2] / 2)}"
-                    size="0.01"/>
-              <site name="{side}_foot_touch" type="box" pos="{_f(*fc)}" group="4"
-                    size="{_f(*(x / 2 + 0.005 for x in g.foot_size))}"/>
+              {parts.foot(side, fc, g.foot_size)}
             </body>
           </body>
         </body>
@@ -160,60 +151,19 @@ def build_mjcf(thigh: float, shin: float, options: ModelOptions | None = None,
 
     actuators = []
     for jt in spec.joints:
-        kp = o.kp.get(jt.name, jt.kp)
-        kd = o.kd.get(jt.name, jt.kd)
         lo, hi = (roll_lo, roll_hi) if jt.kind == "hip_roll" else (jt.lower, jt.upper)
-        actuators.append(
-            f'<position name="{jt.name}" joint="{jt.name}" kp="{kp:.6g}" kv="{kd:.6g}" '
-            f'ctrlrange="{_f(lo, hi)}" forcerange="{_f(-jt.torque_limit, jt.torque_limit)}"/>'
-        )
+        actuators.append(parts.position_actuator(jt.name, o.kp.get(jt.name, jt.kp), o.kd.get(jt.name, jt.kd),
+                                                 lo, hi, jt.torque_limit))
     hinge_names = mjcf_joint_names(spec)
-    sensors = [
-        f'<gyro name="imu_gyro" site="{spec.sensors.imu_site}"/>',
-        f'<accelerometer name="imu_acc" site="{spec.sensors.imu_site}"/>',
-        f'<framequat name="imu_quat" objtype="site" objname="{spec.sensors.imu_site}"/>',
-    ]
-    sensors += [f'<jointpos name="{n}_pos" joint="{n}"/>' for n in hinge_names]
-    sensors += [f'<jointvel name="{n}_vel" joint="{n}"/>' for n in hinge_names]
-    sensors += [f'<actuatorfrc name="{jt.name}_tau" actuator="{jt.name}"/>' for jt in spec.joints]
-    for foot in spec.sensors.foot_sites:
-        sensors += [
-            f'<framepos name="{foot}_pos" objtype="site" objname="{foot}"/>',
-            f'<framelinvel name="{foot}_vel" objtype="site" objname="{foot}"/>',
-            f'<touch name="{foot}_force" site="{foot}_touch"/>',
-        ]
 
     # Home keyframe: base on the floor in the default pose, actuators holding it.
     pose = spec.default_pose(thigh, shin)
     q_default = dict(zip(spec.joint_names, pose, strict=True))
     q_default[spec.coupled_joint] = mult * q_default[spec.roll_joint.name]
     qpos = [0.0, 0.0, base_z, 1.0, 0.0, 0.0, 0.0] + [q_default[n] for n in hinge_names]
-    ctrl = pose
 
-    floor = ""
-    if o.floor:
-        floor = (f'<geom name="floor" type="plane" size="0 0 0.05" material="grid" '
-                 f'contype="0" conaffinity="1" priority="1" friction="{o.floor_friction:.6g} 0.005 0.0001"/>')
     pelvis = geometry.pelvis(spec)
-    return f"""<mujoco model="wow_orin">
-  <compiler angle="radian" autolimits="true"/>
-  <option timestep="{o.timestep:.6g}" integrator="{o.integrator}"/>
-  <size memory="2M"/>
-  <default>
-    <default class="visual"><geom contype="0" conaffinity="0" group="1" density="0"
-        rgba="0.2 0.2 0.2 1"/></default>
-    <default class="contact"><geom contype="1" conaffinity="0" condim="3" density="0"
-        friction="1.0 0.005 0.0001" rgba="0.8 0.4 0.1 1"/></default>
-  </default>
-  <asset>
-    <texture name="grid" type="2d" builtin="checker" rgb1=".25 .3 .35" rgb2=".35 .4 .45"
-             width="256" height="256"/>
-    <material name="grid" texture="grid" texrepeat="8 8"/>
-  </asset>
-  <worldbody>
-    <light pos="0 0 3" dir="0 0 -1" directional="true"/>
-    {floor}
-    <body name="base_link" pos="0 0 {base_z:.6g}">
+    body = f"""<body name="base_link" pos="0 0 {base_z:.6g}">
       <freejoint name="root"/>
       {_inertial(pelvis)}
       <geom name="pelvis_geom" class="contact" type="box" pos="0 0 {g.pelvis_center_z:.6g}"
@@ -221,20 +171,11 @@ def build_mjcf(thigh: float, shin: float, options: ModelOptions | None = None,
       <site name="{spec.sensors.imu_site}" pos="{_f(*spec.sensors.imu_offset)}" size="0.01"/>
       {_leg(spec, "left", thigh, shin, o.coupling, o.motor_envelope)}
       {_leg(spec, "right", thigh, shin, o.coupling, o.motor_envelope)}
-    </body>
-  </worldbody>
-  <equality>
+    </body>"""
+    equality = f"""  <equality>
     <joint name="hip_roll_coupling" joint1="{spec.coupled_joint}" joint2="{spec.roll_joint.name}"
            polycoef="0 {mult:g} 0 0 0" solref="0.005 1"/>
   </equality>
-  <actuator>
-    {chr(10).join("    " + a for a in actuators).strip()}
-  </actuator>
-  <sensor>
-    {chr(10).join("    " + s for s in sensors).strip()}
-  </sensor>
-  <keyframe>
-    <key name="home" qpos="{_f(*qpos)}" ctrl="{_f(*ctrl)}"/>
-  </keyframe>
-</mujoco>
 """
+    return parts.document("wow_orin", o, body, actuators, parts.sensors(spec, hinge_names), qpos, pose,
+                          constraints=equality)

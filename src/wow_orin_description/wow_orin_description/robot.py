@@ -2,14 +2,19 @@
 
 Everything that knows a joint name, a limit or a gear ratio reads it from here
 (`load_robot()`), so the sim, the policy and the hardware driver cannot disagree.
+Wow Orin's table (robot.yaml) derives its joints from the A1 motor and transmissions; a
+fixed comparison robot's table (`wow_orin_description.robots`) gives each joint's torque,
+speed and armature directly and has one design, its own segment lengths.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
+from typing import Any
 
 import yaml
 
@@ -93,6 +98,26 @@ class Masses:
 
 
 @dataclass(frozen=True)
+class BodyMasses:
+    """A fixed robot's masses (kg): the bodies carried once (`body`) and those of one leg
+    (`leg`, two of them). The robot has one design, so `total` ignores it."""
+
+    body: dict[str, float]
+    leg: dict[str, float]
+
+    def __post_init__(self) -> None:
+        bad = [k for k, v in {**self.body, **self.leg}.items() if not (math.isfinite(v) and v > 0)]
+        if bad:
+            raise ValueError(f"masses_kg: {bad[0]} must be a finite mass > 0")
+
+    def __getitem__(self, name: str) -> float:
+        return self.body[name] if name in self.body else self.leg[name]
+
+    def total(self, thigh: float | None = None, shin: float | None = None) -> float:
+        return sum(self.body.values()) + 2.0 * sum(self.leg.values())
+
+
+@dataclass(frozen=True)
 class Geometry:
     tube_radius: float
     hip_spacing: float
@@ -137,20 +162,55 @@ class Sensors:
 
 @dataclass(frozen=True)
 class RobotSpec:
-    a1: A1Motor
+    """A robot's table. Wow Orin: A1 motors, the shared hip roll (`coupled_joint`), a design
+    space. A fixed robot (`design_space` None, `a1` None): its own motors, one design
+    (nominal_thigh, nominal_shin), its builder's geometry and its own default-pose rule."""
+
+    a1: A1Motor | None
     transmissions: dict[str, float]
     joints: tuple[JointSpec, ...]
-    coupled_joint: str
+    coupled_joint: str | None
     joint_damping: float
     joint_frictionloss: float
-    masses: Masses
-    geometry: Geometry
+    masses: Masses | BodyMasses
+    geometry: Any  # Geometry for Wow Orin; the builder's own dataclass for a fixed robot
     nominal_thigh: float
     nominal_shin: float
-    design_space: DesignSpace
+    design_space: DesignSpace | None
     sensors: Sensors
     timing: Timing
     raw: dict = field(repr=False, compare=False, default_factory=dict)
+    name: str = "wow_orin"
+    # A fixed robot's default pose: (spec) -> angles in table order; None = the rule below.
+    pose_rule: Callable[[RobotSpec], list[float]] | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def fixed_design(self) -> bool:
+        return self.design_space is None
+
+    @property
+    def nominal_mass_kg(self) -> float:
+        return self.masses.total(self.nominal_thigh, self.nominal_shin)
+
+    @staticmethod
+    def leg_length(thigh: float, shin: float) -> float:
+        """Leg length l of a design (Froude number, command scaling): the sagittal segments
+        from the hip-pitch axis to the ankle axis, thigh + shin, for every robot."""
+        return thigh + shin
+
+    def check_design(self, thigh: object, shin: object) -> tuple[float, float]:
+        """A design of this robot: in the design space, or a fixed robot's own one."""
+        if not self.fixed_design:
+            return check_design(thigh, shin, self.design_space)
+        want = (self.nominal_thigh, self.nominal_shin)
+        try:
+            got = (float(thigh), float(shin))  # type: ignore[arg-type]
+        except (TypeError, ValueError):
+            got = (math.nan, math.nan)
+        if not all(abs(g - w) <= 1e-6 for g, w in zip(got, want, strict=True)):
+            raise DesignError(f"{self.name} has one design, thigh {want[0]:.4g} m and shin {want[1]:.4g} m, "
+                              f"got {thigh!r}, {shin!r}")
+        return want
 
     @property
     def joint_names(self) -> list[str]:
@@ -176,7 +236,10 @@ class RobotSpec:
         The knee keeps its table angle; hip pitch puts each ankle straight under its hip
         (T sin a + S sin(a + knee) = 0) and the ankle keeps the sole flat, so every design
         in the space stands over its feet. Without a design: the table's nominal values.
+        A fixed robot with a `pose_rule` uses that rule (its design is fixed).
         """
+        if self.pose_rule is not None:
+            return list(self.pose_rule(self))
         pose = {j.name: j.default for j in self.joints}
         if thigh is not None and shin is not None:
             for side in ("left", "right"):
@@ -190,6 +253,7 @@ class RobotSpec:
 def check_design(thigh: object, shin: object, space: DesignSpace | None = None) -> tuple[float, float]:
     """Validate a (thigh, shin) design; raise DesignError naming the bad parameter."""
     space = space or load_robot().design_space
+    assert space is not None
     out = []
     for name, value in (("thigh", thigh), ("shin", shin)):
         try:
@@ -226,6 +290,53 @@ def _joint(entry: dict, a1: A1Motor, transmissions: dict[str, float]) -> JointSp
         velocity_limit=speed,
         armature=a1.rotor_inertia_kgm2 * (a1.gear_ratio * ratio) ** 2,
         back_emf_damping=torque / speed if a1.torque_speed == "linear" else 0.0,
+    )
+
+
+def _direct_joint(entry: dict, torque_speed: str) -> JointSpec:
+    """A joint of a fixed robot: its own motor, torque / speed limits and armature at the joint.
+    The envelope is the same rule as Wow Orin's (back-EMF damping torque / speed, `linear`)."""
+    if entry["kind"] not in JOINT_KINDS:
+        raise ValueError(f"joint {entry['name']}: unknown kind {entry['kind']!r}")
+    torque, speed = float(entry["torque_limit"]), float(entry["velocity_limit"])
+    if not (torque > 0 and speed > 0):
+        raise ValueError(f"joint {entry['name']}: torque_limit and velocity_limit must be > 0")
+    return JointSpec(
+        name=entry["name"], kind=entry["kind"], transmission="motor", transmission_ratio=1.0,
+        lower=float(entry["lower"]), upper=float(entry["upper"]), default=float(entry["default"]),
+        kp=float(entry.get("kp", 0.0)), kd=float(entry.get("kd", 0.0)), torque_limit=torque, velocity_limit=speed,
+        armature=float(entry["armature"]),
+        back_emf_damping=torque / speed if torque_speed == "linear" else 0.0,
+    )
+
+
+def fixed_robot_from_dict(raw: dict, geometry: Any, timing: Timing,
+                          pose_rule: Callable[[RobotSpec], list[float]] | None = None) -> RobotSpec:
+    """A fixed comparison robot's spec from its YAML mapping (`wow_orin_description.robots`):
+    `geometry` is its builder's parsed geometry; `timing` is Wow Orin's (same settings)."""
+    name = str(raw["name"])
+    torque_speed = str(raw["motors"]["torque_speed"])
+    if torque_speed not in TORQUE_SPEED_MODELS:
+        raise ValueError(f"{name}: motors.torque_speed must be one of {TORQUE_SPEED_MODELS}")
+    joints = tuple(_direct_joint(e, torque_speed) for e in raw["joints"])
+    names = [j.name for j in joints]
+    if len(set(names)) != len(names):
+        raise ValueError(f"{name}: duplicate joint names")
+    for j in joints:
+        if not j.lower <= j.default <= j.upper:
+            raise ValueError(f"{name}: joint {j.name}: default outside its limits")
+    s = raw["sensors"]
+    return RobotSpec(
+        a1=None, transmissions={}, joints=joints, coupled_joint=None,
+        joint_damping=float(raw["joint_dynamics"]["damping"]),
+        joint_frictionloss=float(raw["joint_dynamics"]["frictionloss"]),
+        masses=BodyMasses(*({k: float(v) for k, v in raw["masses_kg"][part].items()} for part in ("body", "leg"))),
+        geometry=geometry,
+        nominal_thigh=float(raw["design"]["thigh_m"]), nominal_shin=float(raw["design"]["shin_m"]),
+        design_space=None,
+        sensors=Sensors(imu_site=s["imu_site"], imu_offset=tuple(float(x) for x in s["imu_offset"]),  # type: ignore[arg-type]
+                        foot_sites=tuple(s["foot_sites"])),  # type: ignore[arg-type]
+        timing=timing, raw=raw, name=name, pose_rule=pose_rule,
     )
 
 
