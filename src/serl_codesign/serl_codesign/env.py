@@ -4,7 +4,8 @@ Each environment carries one individual of the population (`envs_per_individual`
 replicas each). Observation groups: `policy` (o_t, deployable), `privileged` (base linear
 velocity v_t, then e_t = friction, added mass, motor strength, push state, and the design
 L = (l_t, l_s)), `critic` (extra state for the value function only). Auto-reset on falls
-and time-outs; per-episode reward terms in `extras["episode"]`.
+and time-outs; per-episode reward terms in `extras["episode"]`. `EnvConfig.robot` picks the
+robot (Wow Orin by default); what differs per robot follows tasks.robot_rules.
 """
 
 from __future__ import annotations
@@ -15,8 +16,9 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
+from serl_codesign.tasks import robot_rules
 from serl_codesign.tasks.base import RewardInputs, TaskConfig, compute_rewards
-from wow_orin_description import load_robot
+from wow_orin_description import load_robot, robots
 from wow_orin_policy import observation as obs_lib
 from wow_orin_sim.config import EngineConfig, PushConfig, RandomizationConfig
 from wow_orin_sim.engine import BatchedEngine
@@ -26,8 +28,6 @@ PRIVILEGED_VEL_DIM = 3  # the first privileged values are v_t; the rest is e_t a
 
 PUSH_MODES = ("shared", "per_replica", "per_robot")
 VELOCITY_SCALE = 2.0  # the privileged and critic observations hold the body velocity x 2
-_ROBOT = load_robot()
-NOMINAL_WEIGHT_N = 9.81 * _ROBOT.masses.total(_ROBOT.nominal_thigh, _ROBOT.nominal_shin)  # foot-force scale
 
 
 @dataclass(frozen=True)
@@ -45,8 +45,10 @@ class EnvConfig:
     # sweep: a cell's replicas see different pushes). per_robot: each robot its own (phase 2,
     # the design fixed: a rollout sees hundreds of different pushes instead of one).
     pushes: str = "shared"
+    robot: str = robots.DEFAULT  # wow_orin_description.robots.ROBOTS
 
     def __post_init__(self) -> None:
+        robots.check_name(self.robot)
         if self.num_envs % self.envs_per_individual:
             raise ValueError("num_envs must be a multiple of envs_per_individual")
         if self.pushes not in PUSH_MODES:
@@ -59,10 +61,13 @@ def design_features(designs: np.ndarray) -> np.ndarray:
 
 
 class SerlEnv:
-    """Batched Wow Orin locomotion for PPO (teacher) and distillation (student)."""
+    """Batched locomotion of one robot kind (Wow Orin by default) for PPO (teacher) and
+    distillation (student)."""
 
     def __init__(self, cfg: EnvConfig, task: TaskConfig, designs: np.ndarray, seed: int = 0):
         self.cfg = cfg
+        spec = robots.load_robot(cfg.robot)
+        task = robot_rules.task_for(task, spec)
         self.task = task
         self.num_envs = cfg.num_envs
         self.device = "cpu"
@@ -75,12 +80,14 @@ class SerlEnv:
             self._expand(designs),
             EngineConfig(physics_dt=cfg.physics_dt, control_dt=cfg.control_dt, n_threads=cfg.n_threads,
                          randomization=cfg.randomization, push=push),
-            seed=seed,
+            seed=seed, robot=spec,
         )
         self.num_actions = self.engine.nu
         self.dt = cfg.control_dt
         self.max_episode_length = int(round(task.episode_length_s / self.dt))
-        spec = self.engine.spec
+        self._weight_n = 9.81 * spec.nominal_mass_kg  # the critic's foot-force scale: the robot's weight
+        self._height_offset = robot_rules.target_height_offset(spec)
+        self._torque_unit = robot_rules.torque_unit(spec)
         self._lower = np.array([j.lower for j in spec.joints])
         self._upper = np.array([j.upper for j in spec.joints])
         self._hip_idx = np.array([i for i, j in enumerate(spec.joints) if j.kind in ("hip_roll", "hip_yaw")])
@@ -162,7 +169,7 @@ class SerlEnv:
         self.last_action[ids] = 0.0
         self.push_timer[ids] = 0.0
         self.episode_length_buf[torch.as_tensor(ids)] = 0
-        self._target_height[ids] = self.engine.home_base_height[ids] - 0.02
+        self._target_height[ids] = self.engine.home_base_height[ids] - self._height_offset
 
     def _phase(self) -> np.ndarray:
         t = self.episode_length_buf.numpy() * self.dt
@@ -185,7 +192,7 @@ class SerlEnv:
         ], axis=1)
         critic = np.concatenate([
             (r.base_pos[:, 2:3] - self._target_height[:, None]) * 10.0,
-            r.foot_force / NOMINAL_WEIGHT_N,
+            r.foot_force / self._weight_n,
             r.foot_pos[:, :, 2] * 10.0,
             r.base_lin_vel_body * VELOCITY_SCALE,
         ], axis=1)
@@ -223,7 +230,8 @@ class SerlEnv:
         gravity = r.projected_gravity
         finite = self.engine.state_finite()
         height = r.base_pos[:, 2]
-        terminated = (~finite) | (height < self.task.termination_height_ratio * (self._target_height + 0.02)) \
+        standing = self._target_height + self._height_offset
+        terminated = (~finite) | (height < self.task.termination_height_ratio * standing) \
             | (gravity[:, 2] > self.task.termination_gravity_z)
         time_outs = self.episode_length_buf.numpy() >= self.max_episode_length
         phase = self._phase()
@@ -232,7 +240,8 @@ class SerlEnv:
         inputs = RewardInputs(
             command=self.command, lin_vel_body=r.base_lin_vel_body, ang_vel_body=r.base_ang_vel_body,
             gravity=gravity, base_height=height, target_height=self._target_height,
-            joint_pos=r.joint_pos, joint_vel=r.joint_vel, joint_torque=r.joint_torque,
+            joint_pos=r.joint_pos, joint_vel=r.joint_vel,
+            joint_torque=r.joint_torque if self._torque_unit == 1.0 else r.joint_torque / self._torque_unit,
             joint_power=r.joint_power, action=a, last_action=self.last_action,
             lower=self._lower, upper=self._upper, foot_z=r.foot_pos[:, :, 2], foot_force=r.foot_force,
             foot_speed_xy=np.linalg.norm(r.foot_vel[:, :, :2], axis=2), stance=stance,

@@ -1,9 +1,11 @@
 """The deployable observation o_t: one definition for training (batched engine readouts)
 and deployment (single ROS messages), so the two cannot drift apart.
 
-Layout (38 values): body angular velocity (3) · projected gravity (3) · velocity command
-(3) · joint positions relative to the default pose (9) · joint velocities (9) · last action
-(9) · gait clock sin/cos (2). Scales follow unitree_rl_gym's G1.
+Layout for n actuated joints (`terms(n)`; Wow Orin's deployable layout, n = 9: 38 values):
+body angular velocity (3) · projected gravity (3) · velocity command (3) · joint positions
+relative to the default pose (n) · joint velocities (n) · last action (n) · gait clock
+sin/cos (2). Scales follow unitree_rl_gym's G1. The comparison robots (10 joints) train on
+the same layout with n = 10.
 """
 
 from __future__ import annotations
@@ -15,17 +17,27 @@ import numpy as np
 
 from wow_orin_description import load_robot
 
-NUM_JOINTS = load_robot().num_joints  # the joint table's actuated joints (9)
-TERMS: tuple[tuple[str, int], ...] = (
-    ("base_ang_vel", 3),
-    ("projected_gravity", 3),
-    ("command", 3),
-    ("joint_pos", NUM_JOINTS),
-    ("joint_vel", NUM_JOINTS),
-    ("last_action", NUM_JOINTS),
-    ("gait_phase", 2),
-)
-OBS_DIM = sum(n for _, n in TERMS)
+
+def terms(num_joints: int) -> tuple[tuple[str, int], ...]:
+    """The observation's terms and sizes for a robot with `num_joints` actuated joints."""
+    return (
+        ("base_ang_vel", 3),
+        ("projected_gravity", 3),
+        ("command", 3),
+        ("joint_pos", num_joints),
+        ("joint_vel", num_joints),
+        ("last_action", num_joints),
+        ("gait_phase", 2),
+    )
+
+
+def obs_dim(num_joints: int) -> int:
+    return sum(n for _, n in terms(num_joints))
+
+
+NUM_JOINTS = load_robot().num_joints  # Wow Orin's actuated joints (9): the deployable layout
+TERMS = terms(NUM_JOINTS)
+OBS_DIM = obs_dim(NUM_JOINTS)
 
 
 @dataclass(frozen=True)
@@ -107,7 +119,8 @@ def build(cfg: ObservationConfig, ang_vel: np.ndarray, quat: np.ndarray, command
           joint_pos: np.ndarray, joint_vel: np.ndarray, default_pose: np.ndarray,
           last_action: np.ndarray, phase: np.ndarray,
           rng: np.random.Generator | None = None) -> np.ndarray:
-    """The (N, 38) float32 observation. `rng` adds the configured noise (training only)."""
+    """The (N, obs_dim(n)) float32 observation (Wow Orin: 38). `rng` adds the configured noise
+    (training only)."""
     ang_vel, quat = np.atleast_2d(ang_vel), np.atleast_2d(quat)
     joint_pos, joint_vel = np.atleast_2d(joint_pos), np.atleast_2d(joint_vel)
     gravity = gravity_from_quat(quat)

@@ -4,7 +4,8 @@ Every robot owns an MjModel (its design plus its domain randomisation); one cont
 (K physics substeps, PD inside the physics via position actuators) of all robots is a
 single `mujoco.rollout` call across a persistent thread pool, so no Python runs per
 substep. Readouts are vectorised numpy over the returned states and sensors.
-The ROS simulation node runs the same engine with N = 1.
+The ROS simulation node runs the same engine with N = 1. Any robot of
+`wow_orin_description.robots` runs in it (`robot=`); Wow Orin is the default.
 """
 
 from __future__ import annotations
@@ -18,7 +19,9 @@ import numpy as np
 from mujoco import rollout
 
 from wow_orin_description import load_robot
-from wow_orin_description.mjcf import ModelOptions, build_mjcf
+from wow_orin_description.mjcf import ModelOptions
+from wow_orin_description.robot import RobotSpec
+from wow_orin_description.robots import build_model, scales
 from wow_orin_sim.config import EngineConfig
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -39,10 +42,10 @@ class Readouts:
     projected_gravity: np.ndarray  # (N, 3) unit gravity in the body frame
     imu_acc: np.ndarray  # (N, 3) accelerometer, m/s² (specific force)
     imu_quat: np.ndarray  # (N, 4) w x y z
-    joint_pos: np.ndarray  # (N, 9) actuated joints, table order
-    joint_vel: np.ndarray  # (N, 9)
-    joint_torque: np.ndarray  # (N, 9) actuator torque at the joint
-    joint_power: np.ndarray  # (N, 9) mechanical power tau·qd, W
+    joint_pos: np.ndarray  # (N, nu) actuated joints, table order (Wow Orin: 9)
+    joint_vel: np.ndarray  # (N, nu)
+    joint_torque: np.ndarray  # (N, nu) actuator torque at the joint
+    joint_power: np.ndarray  # (N, nu) mechanical power tau·qd, W
     foot_pos: np.ndarray  # (N, 2, 3) sole sites, world (left, right)
     foot_vel: np.ndarray  # (N, 2, 3)
     foot_force: np.ndarray  # (N, 2) normal contact force, N
@@ -76,11 +79,17 @@ def quat_to_mat(q: np.ndarray) -> np.ndarray:
 
 
 class BatchedEngine:
-    """N Wow Orin robots with per-robot designs, stepped together."""
+    """N robots with per-robot designs, stepped together: Wow Orin, or the fixed robot `robot`
+    (its one design). Domain randomisation's added mass and COM offset are drawn in Wow
+    Orin's units and applied scaled by the robot's mass and leg length (robots.scales; 1.0
+    for Wow Orin), so every robot meets the same relative perturbations."""
 
-    def __init__(self, designs: np.ndarray, config: EngineConfig | None = None, seed: int = 0):
+    def __init__(self, designs: np.ndarray, config: EngineConfig | None = None, seed: int = 0,
+                 robot: RobotSpec | None = None):
         self.cfg = config or EngineConfig()
-        self.spec = load_robot()
+        self.spec = robot or load_robot()
+        sc = scales(self.spec)
+        self._mass_scale, self._length_scale = sc.mass, sc.length
         designs = np.asarray(designs, dtype=np.float64).reshape(-1, 2)
         self.n = len(designs)
         self.nu = self.spec.num_joints
@@ -166,7 +175,7 @@ class BatchedEngine:
     def _base_model(self, design: tuple[float, float]) -> mujoco.MjModel:
         key = (round(design[0], 6), round(design[1], 6))
         if key not in self._base_models:
-            xml = build_mjcf(key[0], key[1], self._options, self.spec)
+            xml = build_model(self.spec, key[0], key[1], self._options)
             self._base_models[key] = mujoco.MjModel.from_xml_string(xml)
         return self._base_models[key]
 
@@ -193,9 +202,9 @@ class BatchedEngine:
         m, b = self.models[i], self._base_model(tuple(self.designs[i]))
         m.geom_friction[self._floor_id(b), 0] = b.geom_friction[self._floor_id(b), 0] * self.friction[i]
         base = b.body("base_link").id
-        m.body_mass[base] = b.body_mass[base] + self.added_mass[i]
+        m.body_mass[base] = b.body_mass[base] + self.added_mass[i] * self._mass_scale
         m.body_inertia[base] = b.body_inertia[base] * (m.body_mass[base] / b.body_mass[base])
-        m.body_ipos[base] = b.body_ipos[base] + self.com_offset[i]
+        m.body_ipos[base] = b.body_ipos[base] + self.com_offset[i] * self._length_scale
         s = self.kp_scale[i]
         m.actuator_gainprm[:, 0] = b.actuator_gainprm[:, 0] * s
         m.actuator_biasprm[:, 1] = b.actuator_biasprm[:, 1] * s
@@ -345,7 +354,7 @@ class BatchedEngine:
         self.kick(np.arange(self.n), v)
 
     def step(self, targets: np.ndarray) -> Readouts:
-        """Advance every robot one control period with joint position targets (N, 9)."""
+        """Advance every robot one control period with joint position targets (N, nu)."""
         self._ctrl[:, :, :self.nu] = np.asarray(targets, dtype=np.float64)[:, None, :]
         forcing = self._force_steps > 0
         any_force = bool(forcing.any())
