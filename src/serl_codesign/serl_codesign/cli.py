@@ -1,4 +1,5 @@
-"""`serl`: the SERL co-design command line (evolve, sweep, evaluate, distill, finetune, replicate, bundle)."""
+"""`serl`: the SERL co-design command line (evolve, sweep, evaluate, distill, finetune, replicate, bundle; train
+and compare: one fixed robot and the robots' comparison)."""
 
 from __future__ import annotations
 
@@ -62,6 +63,28 @@ def _evolve(a: argparse.Namespace) -> int:
         preset = dataclasses.replace(preset, num_evolutions=a.evolutions)
     best = evolve(a.task, preset, a.seed, Path(a.out), resume=a.resume, pushes=a.pushes)
     print(json.dumps(best))
+    return 0
+
+
+def _train(a: argparse.Namespace) -> int:
+    from serl_codesign.presets import get_preset
+    from serl_codesign.train import robot_design, train
+
+    if a.robot != "wow_orin" and (a.thigh is not None or a.shin is not None):
+        raise ValueError(f"--thigh/--shin are for wow_orin only: {a.robot} has one design")
+    design = robot_design(a.robot, a.thigh, a.shin)
+    print(json.dumps(train(a.robot, a.task, get_preset(a.preset), a.seed, Path(a.out), design=design,
+                           pushes=a.pushes, resume=a.resume)))
+    return 0
+
+
+def _compare(a: argparse.Namespace) -> int:
+    from serl_codesign.compare import compare
+
+    result = compare([Path(r) for r in a.runs], Path(a.out), num_envs=a.num_envs, seed=a.seed,
+                     episode_s=a.episode_s, settle_s=a.settle_s)
+    print(json.dumps({e["robot"]: {k: e[k] for k in ("cot", "cot_at_froude", "max_velocity_mps", "froude")}
+                      for e in result["robots"]}))
     return 0
 
 
@@ -224,6 +247,32 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", required=True, help="OUT/seed<k>/ per run; a rerun skips finished steps")
     _ray_options(r)
     r.set_defaults(func=_replicate)
+    from wow_orin_description.robots import ROBOTS
+
+    t = sub.add_parser("train", help="PPO on one fixed robot (no GA) with the SERL run's settings")
+    t.add_argument("--robot", choices=ROBOTS, default="wow_orin", help="which robot")
+    t.add_argument("--task", choices=tasks, default="locomotion", help="what the robot learns")
+    t.add_argument("--preset", choices=presets, default="cpu", help="robots and PPO budget (as serl evolve)")
+    t.add_argument("--seed", type=SEED, default=0, help="seed of PPO and every random stream")
+    t.add_argument("--out", required=True, help="run directory (run_config, history, teacher.pt, train.json)")
+    t.add_argument("--thigh", type=number(float, 0.0, 10.0), default=None,
+                   help="wow_orin: thigh length, m (default: the table's nominal)")
+    t.add_argument("--shin", type=number(float, 0.0, 10.0), default=None,
+                   help="wow_orin: shin length, m (default: the table's nominal)")
+    t.add_argument("--pushes", choices=("shared", "per_replica"), default="per_replica",
+                   help="as serl evolve --pushes (the committed SERL runs: per_replica)")
+    t.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.pt")
+    t.set_defaults(func=_train)
+    c = sub.add_parser("compare", help="evaluate serl train runs of the robots side by side (comparison.json)")
+    c.add_argument("--runs", nargs="+", required=True,
+                   help="serl train run directories: a locomotion and a max_velocity run per robot")
+    c.add_argument("--out", required=True, help="output folder (comparison.json, comparison.png)")
+    c.add_argument("--num-envs", type=number(int, 1, 65536), default=64, help="robots per rollout, each its own pushes")
+    c.add_argument("--seed", type=SEED, default=12345, help="seed of every rollout's random streams")
+    c.add_argument("--episode-s", type=HORIZON_S, default=None, help="episode length (default: the task's, 20 s)")
+    c.add_argument("--settle-s", type=number(float, 0, 3600), default=1.0,
+                   help="seconds at the start of each episode left out of the speed and power averages")
+    c.set_defaults(func=_compare)
     b = sub.add_parser("bundle", help="write the design bundle (docs/bundle.md) for the runtime nodes")
     b.add_argument("--run", required=True, help="the run (its distilled/fine-tuned student and design)")
     b.add_argument("--out", required=True, help="bundle directory to write")

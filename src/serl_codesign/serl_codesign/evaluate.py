@@ -13,7 +13,7 @@ import torch
 
 from serl_codesign.env import SerlEnv
 from serl_codesign.runfiles import read_best_design, teacher_checkpoint
-from serl_codesign.training import load_teacher, make_env, preset_of
+from serl_codesign.training import load_teacher, make_env, preset_of, robot_of
 
 G = 9.81
 
@@ -36,15 +36,18 @@ class RolloutStats:
     mean_vx: np.ndarray  # (N,) mean forward velocity while upright
     mean_power: np.ndarray  # (N,) mean sum |tau qd| while upright, W
     distance: np.ndarray  # (N,) x travelled while upright
+    # (N,) mean sum max(tau qd, 0) while upright, W: the motors' positive work only (no
+    # regeneration), the comparison's COT (serl compare)
+    mean_positive_power: np.ndarray | None = None
     # (N,) accumulated reward over the whole horizon, a fallen robot reset and counting on:
     # what the GA's fitness adds up during training (SerlEnv.reward_sum)
     reward_with_resets: np.ndarray | None = None
     velocity_rmse: float | None = None  # of a student's velocity estimate, m/s
     # Joint speed against the motor envelope's limit, over the control-step samples of
     # upright robots: per joint, samples with |qd| above the limit, the samples, peak |qd|.
-    speed_over: np.ndarray | None = None  # (9,)
+    speed_over: np.ndarray | None = None  # (nu,)
     speed_samples: int = 0
-    speed_peak: np.ndarray | None = None  # (9,) rad/s
+    speed_peak: np.ndarray | None = None  # (nu,) rad/s
 
 
 def rollout(env: SerlEnv, policy, steps: int, settle_steps: int = 50) -> RolloutStats:
@@ -55,6 +58,7 @@ def rollout(env: SerlEnv, policy, steps: int, settle_steps: int = 50) -> Rollout
     alive = np.ones(n, dtype=bool)
     reward = np.zeros(n)
     err, vx, power, count = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+    positive = np.zeros(n)
     x0 = env.engine.read().base_pos[:, 0].copy()
     x_last = x0.copy()
     est_sq, est_n = 0.0, 0
@@ -85,11 +89,12 @@ def rollout(env: SerlEnv, policy, steps: int, settle_steps: int = 50) -> Rollout
                 err[m] += np.linalg.norm(r.base_lin_vel_body[m, :2] - env.command[m, :2], axis=1)
                 vx[m] += r.base_lin_vel_world[m, 0]
                 power[m] += np.abs(r.joint_power[m]).sum(axis=1)
+                positive[m] += np.maximum(r.joint_power[m], 0.0).sum(axis=1)
                 count[m] += 1
             x_last[alive] = r.base_pos[alive, 0]
     c = np.maximum(count, 1)
     rmse = float(np.sqrt(est_sq / est_n)) if est_n else None
-    return RolloutStats(reward, ~alive, err / c, vx / c, power / c, x_last - x0,
+    return RolloutStats(reward, ~alive, err / c, vx / c, power / c, x_last - x0, mean_positive_power=positive / c,
                         reward_with_resets=env.reward_sum.copy(), velocity_rmse=rmse,
                         speed_over=over, speed_samples=samples, speed_peak=peak)
 
@@ -107,16 +112,21 @@ def speed_limit_metrics(env: SerlEnv, runs: list[RolloutStats]) -> dict:
             "speed_limit_rad_s": {j.name: round(j.velocity_limit, 4) for j in joints}}
 
 
-def rollout_at(env: SerlEnv, policy, command, steps: int, seed: int) -> RolloutStats:
+def rollout_at(env: SerlEnv, policy, command, steps: int, seed: int, settle_steps: int = 50) -> RolloutStats:
     """`rollout` with every random stream re-seeded and the command held at `command`
     (vx, vy, yaw rate), or the task's own command stream when it is None."""
     env.seed(seed)
     env.fix_command(None if command is None else np.asarray(command, dtype=np.float64))
-    return rollout(env, policy, steps)
+    return rollout(env, policy, steps, settle_steps)
 
 
 def robot_mass(env: SerlEnv) -> np.ndarray:
     return np.array([m.body_mass.sum() for m in env.engine.models])
+
+
+def cost_of_transport(power: np.ndarray, mass: np.ndarray, vx: np.ndarray) -> np.ndarray:
+    """COT = P / (m g v) per robot (v at least 1 mm/s)."""
+    return power / (mass * G * np.maximum(vx, 1e-3))
 
 
 def evaluate(run_dir: Path, speeds: tuple[float, ...] = (0.25, 0.5, 0.75), num_envs: int = 64,
@@ -125,11 +135,12 @@ def evaluate(run_dir: Path, speeds: tuple[float, ...] = (0.25, 0.5, 0.75), num_e
     4 pushes that one stream shared by all of them would give."""
     run_dir = Path(run_dir)
     preset, task, _ = preset_of(run_dir)
-    best = read_best_design(run_dir)
+    robot, fixed = robot_of(run_dir)
+    best = {} if fixed else read_best_design(run_dir)
     teacher_checkpoint(run_dir)  # checked before the robots are built (load_teacher reads it again)
-    design = design or (best["thigh_m"], best["shin_m"])
+    design = design or fixed or (best["thigh_m"], best["shin_m"])
     designs = np.tile(np.asarray(design, dtype=np.float64), (num_envs, 1))
-    env = make_env(preset, task, designs, seed=seed, envs_per_individual=1, pushes="per_robot")
+    env = make_env(preset, task, designs, seed=seed, envs_per_individual=1, pushes="per_robot", robot=robot)
     runner = load_teacher(run_dir, env)
     policy = runner.get_inference_policy()
     steps = env.max_episode_length if episode_s is None else int(round(episode_s / env.dt))  # 20 s, pushes every 5 s
@@ -143,7 +154,7 @@ def evaluate(run_dir: Path, speeds: tuple[float, ...] = (0.25, 0.5, 0.75), num_e
         st = rollout_at(env, policy, (v, 0.0, 0.0), steps, seed)
         runs.append(st)
         up = ~st.fell
-        cot = st.mean_power[up] / (mass[up] * G * np.maximum(st.mean_vx[up], 1e-3))
+        cot = cost_of_transport(st.mean_power[up], mass[up], st.mean_vx[up])
         out["tracking"][f"{v:.2f}"] = {
             "tracking_error_mps": float(np.mean(st.vel_error[up])) if up.any() else None,
             "mean_vx_mps": float(np.mean(st.mean_vx[up])) if up.any() else None,

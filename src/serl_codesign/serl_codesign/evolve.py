@@ -55,12 +55,14 @@ def _check_resumable(before: dict, now: dict, out: Path) -> None:
     so the extension equals a run started with the larger number."""
     now = json.loads(json.dumps(now))  # tuples as the saved file has them: lists
     old_defaults = {"pushes": "shared", "randomization": "per_robot"}  # runs from before these keys
-    for key in ("task", "preset", "seed", "pushes", "randomization", "preset_values"):
-        a, b = before.get(key, old_defaults.get(key)), now[key]
+    old_defaults |= {"robot": "wow_orin", "design": None}  # evolve runs (serl train writes both)
+    for key in ("task", "preset", "seed", "pushes", "randomization", "preset_values", "robot", "design"):
+        a, b = before.get(key, old_defaults.get(key)), now.get(key, old_defaults.get(key))
         if key == "preset_values" and isinstance(a, dict):
             a, b = {**a, "num_evolutions": None}, {**b, "num_evolutions": None}
         if a != b:
-            raise ValueError(f"--resume with {key}={now[key]!r}, but {out} was started with {key}={before.get(key)!r}")
+            raise ValueError(f"--resume with {key}={now.get(key)!r}, but {out} was started with "
+                             f"{key}={before.get(key)!r}")
 
 
 def evolve(task: str, preset: Preset, seed: int, out: Path, resume: bool = False,
@@ -165,16 +167,18 @@ def _restore(run: _Run, ck: dict) -> None:
     run.stopped_by = ck.get("stopped_by")  # a stopped run stays stopped, as it would uninterrupted
 
 
-def _run_chunks(run: _Run, stop_after_chunks: int | None) -> bool:
+def _run_chunks(run: _Run, stop_after_chunks: int | None, chunk=None) -> bool:
     """The chunks left, each checkpointed with history.csv; False when `stop_after_chunks`
-    stopped the run early. rsl_rl's console report goes to rsl_rl.log, a progress bar to stderr."""
+    stopped the run early. rsl_rl's console report goes to rsl_rl.log, a progress bar to stderr.
+    `chunk(run, log, bar)` runs one chunk (default `_run_chunk`; `serl train`: a fixed design)."""
+    chunk = chunk or _run_chunk
     total = run.warmup_chunks + run.preset.num_evolutions
     with (run.out / "rsl_rl.log").open("a") as log, \
             tqdm(total=total, initial=run.chunk, desc=f"SERL {run.task}/{run.preset.name}", unit="chunk",
                  file=sys.stderr, dynamic_ncols=True) as bar:
         chunks_run = 0
         while run.chunk < total and run.stopped_by is None:
-            _run_chunk(run, log, bar)
+            chunk(run, log, bar)
             torch.save(_checkpoint(run), run.out / "checkpoint.pt")
             _write_history(run.out / "history.csv", run.history)
             chunks_run += 1
@@ -195,7 +199,7 @@ def _run_chunk(run: _Run, log, bar: tqdm) -> None:
     run.wall += time.time() - t0
     if not warm:
         run.stopped_by = run.ga.stop_rule(population, rewards, per_replica)
-    run.history.append(_history_row(run, warm, population, rewards, noise))
+    run.history.append(_history_row(run, "warmup" if warm else "evolution", population, rewards, noise))
     if not warm:
         run.designs = run.ga.next_generation(population, rewards)
         best = run.ga.best(population, rewards)
@@ -226,8 +230,8 @@ def _train_chunk(run: _Run, population: np.ndarray, log) -> tuple[np.ndarray, np
     return run.env.individual_rewards(), run.env.reward_sum.reshape(len(population), -1)
 
 
-def _history_row(run: _Run, warm: bool, population: np.ndarray, rewards: np.ndarray, noise: dict | None) -> dict:
-    row = {"iteration": run.chunk, "phase": "warmup" if warm else "evolution", "env_steps": run.env_steps,
+def _history_row(run: _Run, phase: str, population: np.ndarray, rewards: np.ndarray, noise: dict | None) -> dict:
+    row = {"iteration": run.chunk, "phase": phase, "env_steps": run.env_steps,
            "wall_time_s": round(run.wall, 2), **generation_summary(population, rewards, run.ga.cfg.eps),
            "designs": json.dumps(np.round(population, 2).tolist()),
            "rewards": json.dumps(np.round(rewards, 5).tolist()),

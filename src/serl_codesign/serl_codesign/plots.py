@@ -4,7 +4,8 @@
 reward/fitness curve beside the fitted fitness surface with both design answers (the
 paper's rule and ``history_fit`` with its interval), the thigh/shin length curve and the
 population's length distribution; ``plot_replication`` puts several seeds' answers on the
-design space; ``plot_sweep`` draws the reward over the whole design grid (paper Figs.
+design space; ``plot_comparison`` the robots' comparison (serl compare) beside the paper's
+table; ``plot_sweep`` draws the reward over the whole design grid (paper Figs.
 base3D/speed3D) with the GA's answer on it. The Agg backend is forced so this runs on
 headless training machines.
 """
@@ -27,7 +28,8 @@ import numpy as np  # noqa: E402
 
 from serl_codesign.evolution import HISTORY_REQUIRED, design_bounds, history_fit  # noqa: E402
 
-__all__ = ["HISTORY_COLUMNS", "HistoryData", "plot_history", "plot_replication", "plot_sweep", "read_history"]
+__all__ = ["HISTORY_COLUMNS", "HistoryData", "plot_comparison", "plot_history", "plot_replication", "plot_sweep",
+           "read_history"]
 
 HISTORY_COLUMNS = HISTORY_REQUIRED  # what read_history needs (evolution.HISTORY_FIELDS)
 _DPI = 120
@@ -352,4 +354,32 @@ def plot_replication(summary: dict[str, Any], out_png: Path, paper: tuple[float,
                  f"{spread['thigh']:.2f} / {spread['shin']:.2f} m (boxes: 5-95 %)", fontsize="medium")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="x-small")
     fig.set_size_inches(10, 6)
+    return _save(fig, Path(out_png))
+
+
+def plot_comparison(result: dict[str, Any], out_png: Path) -> Path:
+    """comparison.json as three panels (COT, maximum velocity, Froude number): per robot our
+    value beside the paper's; the COT panel has ours at the common speed and at the common
+    Froude number. A missing value (no upright robot) is drawn as an empty bar."""
+    robots = [e["robot"] for e in result["robots"]]
+    x = np.arange(len(robots))
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
+    panels = (("cot", "cost of transport", (("cot", f"ours at {result['cot_speed_mps']:g} m/s"),
+                                            ("cot_at_froude", f"ours at Fr = {result['cot_froude']:g}"))),
+              ("max_velocity_mps", "maximum velocity (m/s)", (("max_velocity_mps", "ours"),)),
+              ("froude", "Froude number v²/(g l)", (("froude", "ours"),)))
+    for ax, (paper_key, title, ours) in zip(axes, panels, strict=True):
+        bars = [*ours, (None, "paper")]
+        w = 0.8 / len(bars)
+        for k, (key, label) in enumerate(bars):
+            vals = [(e["paper"][paper_key] if key is None else e[key]) for e in result["robots"]]
+            vals = [np.nan if v is None else v for v in vals]
+            ax.bar(x + (k - (len(bars) - 1) / 2) * w, vals, w, label=label,
+                   color="0.6" if key is None else None)
+        ax.set_xticks(x, robots)
+        ax.set_title(title)
+        ax.grid(axis="y", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle("Wow Orin vs Cassie vs Unitree H1, same settings (serl compare)")
+    fig.tight_layout()
     return _save(fig, Path(out_png))

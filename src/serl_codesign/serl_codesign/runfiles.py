@@ -197,6 +197,13 @@ def read_run_config(run_dir: str | Path) -> dict:
         if not isinstance(rc.get(k), t) or isinstance(rc.get(k), bool):
             raise RunFileError(f"{path}: run config: {k!r} must be a {t.__name__}, got {_show(rc.get(k))}")
     check_config(rc["train_cfg"], path, "run config train_cfg")
+    from wow_orin_description.robots import ROBOTS
+
+    if "robot" in rc and rc["robot"] not in ROBOTS:
+        raise RunFileError(f"{path}: run config: 'robot' must be one of {list(ROBOTS)}, got {_show(rc['robot'])}")
+    d = rc.get("design")
+    if d is not None and not (isinstance(d, list) and len(d) == 2 and all(_finite(x) for x in d)):
+        raise RunFileError(f"{path}: run config: 'design' must be [thigh_m, shin_m], got {_show(d)}")
     return rc
 
 

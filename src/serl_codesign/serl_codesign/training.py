@@ -73,16 +73,17 @@ def train_cfg_for(preset: Preset) -> dict:
 def make_env(preset: Preset, task_name: str, designs: np.ndarray, seed: int, num_envs: int | None = None,
              envs_per_individual: int | None = None, randomize: bool = True,
              pushes: str = "shared", push_interval_s: float | None = None,
-             fair_randomization: bool = False) -> SerlEnv:
+             fair_randomization: bool = False, robot: str = "wow_orin") -> SerlEnv:
     """`push_interval_s` overrides the task's push interval (phase 2 trains on more pushes).
     `fair_randomization`: replica k of every individual gets randomisation draw k, held until
-    the env is re-seeded (the GA's fair rule); else each robot its own, redrawn at resets."""
+    the env is re-seeded (the GA's fair rule); else each robot its own, redrawn at resets.
+    `robot`: wow_orin_description.robots.ROBOTS (a run's `robot_of`)."""
     from wow_orin_sim.config import RandomizationConfig
 
     r = envs_per_individual or preset.envs_per_individual
     n = num_envs or (len(designs) * r)
     dr = RandomizationConfig(enabled=randomize, streams=r if fair_randomization else 0)
-    cfg = EnvConfig(num_envs=n, envs_per_individual=r, randomization=dr, pushes=pushes)
+    cfg = EnvConfig(num_envs=n, envs_per_individual=r, randomization=dr, pushes=pushes, robot=robot)
     task = make_task(task_name)
     if push_interval_s is not None:
         if not push_interval_s > 0:
@@ -109,6 +110,14 @@ def load_teacher(run_dir: Path, env: SerlEnv) -> SerlRunner:
     runner.alg.actor.load_state_dict(ckpt["actor_state_dict"])
     runner.alg.critic.load_state_dict(ckpt["critic_state_dict"])
     return runner
+
+
+def robot_of(run_dir: Path) -> tuple[str, tuple[float, float] | None]:
+    """The robot a run trained and its fixed design (`serl train`); Wow Orin and None for a
+    `serl evolve` run (its design is in best_design.json)."""
+    rc = load_run_config(run_dir)
+    d = rc.get("design")
+    return rc.get("robot", "wow_orin"), (None if d is None else (float(d[0]), float(d[1])))
 
 
 def preset_of(run_dir: Path) -> tuple[Preset, str, int]:
