@@ -126,8 +126,9 @@ def _distill(a: argparse.Namespace) -> int:
     from serl_codesign.distill import distill
 
     init = Path(a.init_from) if a.init_from else None
+    warm = Path(a.warm_start) if a.warm_start else None
     out = Path(a.out) if a.out else None
-    print(json.dumps(distill(Path(a.run), a.design, a.iterations, out_dir=out, init_from=init,
+    print(json.dumps(distill(Path(a.run), a.design, a.iterations, out_dir=out, init_from=init, warm_start=warm,
                              learning_rate=a.learning_rate, estimator_memory=a.estimator_memory,
                              push_interval_s=a.push_interval, estimator_history=a.estimator_history,
                              eval_seed=a.eval_seed)))
@@ -220,6 +221,8 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--iterations", type=ITERATIONS, default=None, help="0 with --init-from: evaluate that student only")
     d.add_argument("--out", default=None, help="output folder (default RUN/distill)")
     d.add_argument("--init-from", help="continue training this student.pt (from an earlier distill)")
+    d.add_argument("--warm-start", help="start from this student.pt's weights though it was distilled for "
+                                        "another design or run (an initial guess; iterations count from 0)")
     d.add_argument("--learning-rate", type=LEARNING_RATE, default=None, help="override the distillation learning rate")
     d.add_argument("--estimator-memory", action="store_true",
                    help="the velocity estimator also sees the GRU's previous state (implied by an "

@@ -167,9 +167,12 @@ def eval_stats(preset, task: str, design: tuple[float, float], student, teacher,
 def distill(run_dir: Path, design: str = "best", iterations: int | None = None, num_envs: int = 512,
             seed: int = 0, out_dir: Path | None = None, init_from: Path | None = None,
             learning_rate: float | None = None, estimator_memory: bool = False,
-            push_interval_s: float | None = None, estimator_history: int = 1, eval_seed: int = EVAL_SEED) -> dict:
+            push_interval_s: float | None = None, estimator_history: int = 1, eval_seed: int = EVAL_SEED,
+            warm_start: Path | None = None) -> dict:
     """Distil the run's teacher; `init_from` (a previous distill's student.pt) continues
-    training that student instead of starting from random weights. `push_interval_s`
+    training that student instead of starting from random weights. `warm_start` takes another
+    student's weights (another design, another run's physics) as the initial guess only: the
+    student sees no design input, so its gait transfers, and the count starts at 0. `push_interval_s`
     pushes the training robots more often than the task does (more push-recovery labels);
     the evaluation keeps the task's interval."""
     run_dir = Path(run_dir)
@@ -178,14 +181,17 @@ def distill(run_dir: Path, design: str = "best", iterations: int | None = None, 
     n_it = iterations if iterations is not None else {"smoke": 3, "cpu": 150, "paper": 1500}[preset.name]
     if n_it < 0 or (n_it == 0 and init_from is None):
         raise ValueError(f"--iterations must be > 0, or 0 with --init-from (evaluate only); got {n_it}")
+    if init_from is not None and warm_start is not None:
+        raise ValueError("give --init-from (continue this design's student) or --warm-start (another's), not both")
     if estimator_history < 1:
         raise ValueError(f"--estimator-history must be >= 1 frame, got {estimator_history}")
     # Every input is read and checked before anything is created or written.
     rc = load_run_config(run_dir)
     t, s = parse_design(run_dir, design)
     teacher_ck = teacher_checkpoint(run_dir)
-    prev = student_checkpoint(init_from) if init_from is not None else None
-    if prev is not None and prev["design"] != [t, s]:
+    start_from = init_from if init_from is not None else warm_start
+    prev = student_checkpoint(start_from) if start_from is not None else None
+    if init_from is not None and prev["design"] != [t, s]:
         raise ValueError(f"{init_from}: student was distilled for design {prev['design']}, not {[t, s]}")
     out_dir = Path(out_dir or run_dir / "distill")
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -207,7 +213,7 @@ def distill(run_dir: Path, design: str = "best", iterations: int | None = None, 
     previous_iterations = 0
     if prev is not None:
         load_widened(runner.alg.get_policy(), dict(prev["student_state_dict"]))
-        previous_iterations = int(prev.get("iterations", 0))
+        previous_iterations = int(prev.get("iterations", 0)) if init_from is not None else 0
     wall = learn_with_progress(runner, n_it, out_dir / "rsl_rl.log", "distill")
     student = runner.alg.get_policy()
     teacher = runner.alg.teacher
@@ -215,6 +221,8 @@ def distill(run_dir: Path, design: str = "best", iterations: int | None = None, 
     res = {"design": [t, s], "iterations": previous_iterations + n_it, "wall_time_s": round(wall, 1),
            "env_steps": n_it * num_envs * preset.steps_per_env, "peak_rss_mb": round(peak_rss_mb(), 1),
            **eval_stats(preset, task, (t, s), student, teacher, seed, eval_seed)}
+    if warm_start is not None:
+        res["warm_start"] = {"design": prev["design"], "iterations": int(prev.get("iterations", 0))}
     torch.save({"student_state_dict": student.state_dict(), "cfg": cfg, "design": [t, s],
                 "iterations": previous_iterations + n_it}, out_dir / "student.pt")
     (out_dir / "distill_metrics.json").write_text(json.dumps(res, indent=2))

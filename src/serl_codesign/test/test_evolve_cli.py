@@ -178,6 +178,18 @@ def test_distill_and_bundle(uninterrupted: Path, tmp_path: Path):
               "--estimator-history", "3", "--push-interval", "1.0", "--init-from", str(first))
     _, stderr = p.communicate(timeout=600)
     assert p.returncode == 0, stderr
+    # Another design: --init-from refuses it, --warm-start takes the weights as a first guess.
+    p = _serl("distill", "--run", str(uninterrupted), "--design", "0.25,0.35", "--iterations", "1",
+              "--init-from", str(first), "--out", str(tmp_path / "other"))
+    _, stderr = p.communicate(timeout=600)
+    assert p.returncode == 2 and "was distilled for design" in stderr and "Traceback" not in stderr, stderr
+    p = _serl("distill", "--run", str(uninterrupted), "--design", "0.25,0.35", "--iterations", "1",
+              "--warm-start", str(first), "--out", str(tmp_path / "warm"))
+    stdout, stderr = p.communicate(timeout=600)
+    assert p.returncode == 0, stderr
+    warm = json.loads(stdout.strip().splitlines()[-1])
+    assert warm["design"] == [0.25, 0.35] and warm["iterations"] == 1
+    assert warm["warm_start"] == {"design": torch.load(first, weights_only=True)["design"], "iterations": 2}
     p = _serl("distill", "--run", str(uninterrupted), "--iterations", "0", "--init-from",
               str(uninterrupted / "distill" / "student.pt"), "--out", str(tmp_path / "eval"))
     stdout, stderr = p.communicate(timeout=600)
