@@ -13,6 +13,8 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
+
 from serl_codesign.jobs import Job, run_jobs
 
 ANSWERS = ("paper_rule", "history_fit")
@@ -117,6 +119,25 @@ def pooled_history_fit(out: Path, seeds: Sequence[int], fraction: float = 0.5) -
     return fit.to_dict(tuple(round(float(v), 2) for v in fit.optimum))
 
 
+def between_seeds(answers: list[list[float]], intervals: list[dict], goal_m: float = GOAL_M) -> dict:
+    """Where the seeds' disagreement comes from. Within a run, the bootstrap interval gives the
+    answer's sampling error (std = 5-95 % width / 3.29); between runs, the answers' std holds
+    that plus what differs from teacher to teacher (`teacher_std`, the excess). More samples per
+    run shrink only the first; more seeds shrink both, so `seeds_for_goal` is the number of
+    seeds whose mean answer has a 5-95 % width of `goal_m` (std x 3.29 / sqrt(k))."""
+    out: dict = {"goal_m": goal_m}
+    if len(answers) < 2:
+        return out
+    z = 3.29  # 5-95 % width of a normal, in stds
+    for k, leg in enumerate(LEGS):
+        between = float(np.std([a[k] for a in answers], ddof=1))
+        within = float(np.mean([(iv[f"{leg}_m"][1] - iv[f"{leg}_m"][0]) / z for iv in intervals]))
+        out[leg] = {"between_seed_std_m": round(between, 4), "within_run_std_m": round(within, 4),
+                    "teacher_std_m": round(math.sqrt(max(0.0, between**2 - within**2)), 4),
+                    "seeds_for_goal": max(len(answers), math.ceil((z * between / goal_m) ** 2))}
+    return out
+
+
 def summarize(out: Path, seeds: Sequence[int]) -> dict:
     """replication.json from the finished seed runs under `out`."""
     answers: dict[str, list[list[float]]] = {a: [] for a in ANSWERS}
@@ -139,6 +160,7 @@ def summarize(out: Path, seeds: Sequence[int]) -> dict:
         "goal_m": GOAL_M,
         "goal_met": len(seeds) > 1 and all(spread["history_fit"][leg] <= GOAL_M + 1e-9 for leg in LEGS),
         "noise_budget": [{"seed": s, **noise_budget(f)} for s, f in zip(seeds, fits, strict=True)],
+        "between_seeds": between_seeds(answers["history_fit"], [f["interval"] for f in fits]),
         "pooled_history_fit": {**pooled, "noise_budget": noise_budget(pooled)},
         "sweeps": sweeps,
         "sweep_spread_m": _spread([s["optimum"] for s in sweeps]),

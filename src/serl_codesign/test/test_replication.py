@@ -48,3 +48,15 @@ def test_noise_budget_scales_the_sample_size_to_the_goal_width() -> None:
     assert budget["n_samples_for_goal"] == 2509
     narrow = noise_budget({**fit, "interval": {"thigh_m": [0.30, 0.32], "shin_m": [0.30, 0.31]}})
     assert narrow["n_samples_for_goal"] == 320 and narrow["at_bound"] == [] and GOAL_M == 0.03
+
+
+def test_between_seeds_splits_the_spread_into_sampling_and_teacher() -> None:
+    from serl_codesign.replication import between_seeds
+
+    iv = {"thigh_m": [0.30, 0.3329], "shin_m": [0.30, 0.3329]}  # 5-95 % width 0.0329: std 0.01
+    out = between_seeds([[0.40, 0.31], [0.37, 0.29], [0.30, 0.38]], [iv, iv, iv])
+    thigh = out["thigh"]
+    assert thigh["between_seed_std_m"] == 0.0513 and thigh["within_run_std_m"] == 0.01
+    assert thigh["teacher_std_m"] == 0.0503  # sqrt(0.0513^2 - 0.01^2): the teacher, not the samples
+    assert thigh["seeds_for_goal"] == 32  # (3.29 x 0.0513 / 0.03)^2 = 31.6
+    assert between_seeds([[0.3, 0.3]], [iv]) == {"goal_m": 0.03}  # one seed: nothing to split
