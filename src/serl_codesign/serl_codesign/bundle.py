@@ -66,7 +66,33 @@ def runtime_parity(student, deployable, steps: int = 200, seed: int = 0) -> floa
     return worst
 
 
-def make_bundle(run_dir: Path, out: Path) -> dict:
+def design_source(student_design: list[float], best: dict, replication: Path | None) -> dict:
+    """Where the bundle's design comes from, stated in design.json: a replication's pooled
+    answer (it must be the design the student was distilled for), the run's own answer, or a
+    design given to `serl distill --design`."""
+    t, s = (round(float(v), 2) for v in student_design)
+    if replication is not None:
+        rep = read_json(Path(replication), "replication summary")
+        try:
+            pooled = rep["pooled_history_fit"]
+            answer = (round(float(pooled["thigh_m"]), 2), round(float(pooled["shin_m"]), 2))
+            info = {"source": "replication pooled_history_fit", "task": str(rep["task"]),
+                    "seeds": [int(x) for x in rep["seeds"]], "interval": pooled["interval"],
+                    "history_fit_answers": rep["answers"]["history_fit"], "spread_m": rep["spread_m"]}
+        except (KeyError, TypeError, ValueError):
+            raise ValueError(f"{Path(replication).name}: not a replication summary with a pooled_history_fit") from None
+        if answer != (t, s):
+            raise ValueError(f"the student was distilled for {t:.2f} / {s:.2f} m, but the replication's "
+                             f"answer is {answer[0]:.2f} / {answer[1]:.2f} m")
+        return info
+    if (round(float(best["thigh_m"]), 2), round(float(best["shin_m"]), 2)) == (t, s):
+        return {"source": f"the run's own answer ({best.get('answer', 'best_design.json')})"}
+    return {"source": "the design given to serl distill --design"}
+
+
+def make_bundle(run_dir: Path, out: Path, replication: Path | None = None) -> dict:
+    """The bundle from RUN's teacher and RUN/distill/student.pt; `replication` (a
+    replication.json) names the pooled answer the student was distilled for."""
     run_dir = Path(run_dir)
     rc = read_run_config(run_dir)
     best = read_best_design(run_dir)
@@ -80,7 +106,7 @@ def make_bundle(run_dir: Path, out: Path) -> dict:
         raise ValueError(f"the runtime student differs from the eager model by {parity:.2e}")
     preset, task, seed = preset_of(run_dir)
     env = make_env(preset, task, np.array([ck["design"]]), seed=0, envs_per_individual=1)
-    summary = {"ga_best": best, "distill": metrics}
+    summary = {"design_source": design_source(ck["design"], best, replication), "ga_best": best, "distill": metrics}
     c = env.task.commands
     write_bundle(out, ck["design"][0], ck["design"][1], task, seed, deployable, run_dir / "teacher.pt",
                  env.task.action_scale, env.task.action_clip, env.dt, env.cfg.observation, summary,

@@ -154,7 +154,7 @@ def _replicate(a: argparse.Namespace) -> int:
 def _bundle(a: argparse.Namespace) -> int:
     from serl_codesign.bundle import make_bundle
 
-    print(json.dumps(make_bundle(Path(a.run), Path(a.out))))
+    print(json.dumps(make_bundle(Path(a.run), Path(a.out), Path(a.replication) if a.replication else None)))
     return 0
 
 
@@ -279,6 +279,9 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bundle", help="write the design bundle (docs/bundle.md) for the runtime nodes")
     b.add_argument("--run", required=True, help="the run (its distilled/fine-tuned student and design)")
     b.add_argument("--out", required=True, help="bundle directory to write")
+    b.add_argument("--replication", default=None,
+                   help="a replication.json whose pooled answer the student was distilled for "
+                        "(recorded in design.json)")
     b.set_defaults(func=_bundle)
     return p
 
