@@ -61,9 +61,8 @@ def test_demo_walks_the_profile_like_the_training_env(ros_env):
     report = json.loads(r.stdout.strip().splitlines()[-1])
     reference = training_env_tracking(BUNDLE)
     assert report["falls"] == 0
-    # 3.0 m before the A1 torque-speed envelope; the committed bundle was trained without it
-    # and now walks 3.0 m (slower: tracking 0.15 m/s). 2.5 m until it is retrained under the
-    # envelope (results/README.md).
-    assert report["distance_m"] >= 2.5
+    # The committed bundle (trained under the A1 torque-speed envelope) walks 4.2 m of
+    # this profile (0 falls); the bound leaves room for a bundle that tracks a little worse.
+    assert report["distance_m"] >= 3.0
     assert report["tracking_error_mps"] <= 0.2
     assert abs(report["tracking_error_mps"] - reference) <= 0.25 * reference, (report, reference)

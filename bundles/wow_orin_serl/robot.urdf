@@ -28,9 +28,9 @@
     <limit lower="-0.1" upper="1" effort="33.5" velocity="21"/>
   </joint>
   <link name="left_thigh_link">
-    <inertial><origin xyz="0 0 -0.18" rpy="0 0 0"/><mass value="0.295522"/>
-      <inertia ixx="0.00320826" ixy="0" ixz="0" iyy="0.00320826" iyz="0" izz="3.32463e-05"/></inertial>
-    <visual><origin xyz="0 0 -0.18"/><geometry><cylinder length="0.36" radius="0.015"/></geometry></visual>
+    <inertial><origin xyz="0 0 -0.165" rpy="0 0 0"/><mass value="0.270896"/>
+      <inertia ixx="0.00247361" ixy="0" ixz="0" iyy="0.00247361" iyz="0" izz="3.04757e-05"/></inertial>
+    <visual><origin xyz="0 0 -0.165"/><geometry><cylinder length="0.33" radius="0.015"/></geometry></visual>
   </link>
   <joint name="left_hip_pitch" type="revolute">
     <parent link="left_hip_yaw_link"/><child link="left_thigh_link"/>
@@ -38,13 +38,13 @@
     <limit lower="-1.5" upper="1.5" effort="33.5" velocity="21"/>
   </joint>
   <link name="left_shin_link">
-    <inertial><origin xyz="0 0 -0.155" rpy="0 0 0"/><mass value="0.254478"/>
-      <inertia ixx="0.00205226" ixy="0" ixz="0" iyy="0.00205226" iyz="0" izz="2.86287e-05"/></inertial>
-    <visual><origin xyz="0 0 -0.155"/><geometry><cylinder length="0.31" radius="0.015"/></geometry></visual>
+    <inertial><origin xyz="0 0 -0.17" rpy="0 0 0"/><mass value="0.279104"/>
+      <inertia ixx="0.00270441" ixy="0" ixz="0" iyy="0.00270441" iyz="0" izz="3.13993e-05"/></inertial>
+    <visual><origin xyz="0 0 -0.17"/><geometry><cylinder length="0.34" radius="0.015"/></geometry></visual>
   </link>
   <joint name="left_knee" type="revolute">
     <parent link="left_thigh_link"/><child link="left_shin_link"/>
-    <origin xyz="0 0 -0.36" rpy="0 0 0"/><axis xyz="0 1 0"/>
+    <origin xyz="0 0 -0.33" rpy="0 0 0"/><axis xyz="0 1 0"/>
     <limit lower="-1.5" upper="1.5" effort="50.25" velocity="14"/>
   </joint>
   <link name="left_foot_link">
@@ -55,7 +55,7 @@
   </link>
   <joint name="left_ankle" type="revolute">
     <parent link="left_shin_link"/><child link="left_foot_link"/>
-    <origin xyz="0 0 -0.31" rpy="0 0 0"/><axis xyz="0 1 0"/>
+    <origin xyz="0 0 -0.34" rpy="0 0 0"/><axis xyz="0 1 0"/>
     <limit lower="-0.75" upper="0.75" effort="67" velocity="10.5"/>
   </joint>
   <link name="right_hip_roll_link">
@@ -78,9 +78,9 @@
     <limit lower="-0.1" upper="1" effort="33.5" velocity="21"/>
   </joint>
   <link name="right_thigh_link">
-    <inertial><origin xyz="0 0 -0.18" rpy="0 0 0"/><mass value="0.295522"/>
-      <inertia ixx="0.00320826" ixy="0" ixz="0" iyy="0.00320826" iyz="0" izz="3.32463e-05"/></inertial>
-    <visual><origin xyz="0 0 -0.18"/><geometry><cylinder length="0.36" radius="0.015"/></geometry></visual>
+    <inertial><origin xyz="0 0 -0.165" rpy="0 0 0"/><mass value="0.270896"/>
+      <inertia ixx="0.00247361" ixy="0" ixz="0" iyy="0.00247361" iyz="0" izz="3.04757e-05"/></inertial>
+    <visual><origin xyz="0 0 -0.165"/><geometry><cylinder length="0.33" radius="0.015"/></geometry></visual>
   </link>
   <joint name="right_hip_pitch" type="revolute">
     <parent link="right_hip_yaw_link"/><child link="right_thigh_link"/>
@@ -88,13 +88,13 @@
     <limit lower="-1.5" upper="1.5" effort="33.5" velocity="21"/>
   </joint>
   <link name="right_shin_link">
-    <inertial><origin xyz="0 0 -0.155" rpy="0 0 0"/><mass value="0.254478"/>
-      <inertia ixx="0.00205226" ixy="0" ixz="0" iyy="0.00205226" iyz="0" izz="2.86287e-05"/></inertial>
-    <visual><origin xyz="0 0 -0.155"/><geometry><cylinder length="0.31" radius="0.015"/></geometry></visual>
+    <inertial><origin xyz="0 0 -0.17" rpy="0 0 0"/><mass value="0.279104"/>
+      <inertia ixx="0.00270441" ixy="0" ixz="0" iyy="0.00270441" iyz="0" izz="3.13993e-05"/></inertial>
+    <visual><origin xyz="0 0 -0.17"/><geometry><cylinder length="0.34" radius="0.015"/></geometry></visual>
   </link>
   <joint name="right_knee" type="revolute">
     <parent link="right_thigh_link"/><child link="right_shin_link"/>
-    <origin xyz="0 0 -0.36" rpy="0 0 0"/><axis xyz="0 1 0"/>
+    <origin xyz="0 0 -0.33" rpy="0 0 0"/><axis xyz="0 1 0"/>
     <limit lower="-1.5" upper="1.5" effort="50.25" velocity="14"/>
   </joint>
   <link name="right_foot_link">
@@ -105,7 +105,7 @@
   </link>
   <joint name="right_ankle" type="revolute">
     <parent link="right_shin_link"/><child link="right_foot_link"/>
-    <origin xyz="0 0 -0.31" rpy="0 0 0"/><axis xyz="0 1 0"/>
+    <origin xyz="0 0 -0.34" rpy="0 0 0"/><axis xyz="0 1 0"/>
     <limit lower="-0.75" upper="0.75" effort="67" velocity="10.5"/>
   </joint>
 </robot>

@@ -15,8 +15,8 @@
   </asset>
   <worldbody>
     <light pos="0 0 3" dir="0 0 -1" directional="true"/>
-    <geom name="floor" type="plane" size="0 0 0.05" material="grid" contype="0" conaffinity="1" friction="1 0.005 0.0001"/>
-    <body name="base_link" pos="0 0 0.744289">
+    <geom name="floor" type="plane" size="0 0 0.05" material="grid" contype="0" conaffinity="1" priority="1" friction="1 0.005 0.0001"/>
+    <body name="base_link" pos="0 0 0.744176">
       <freejoint name="root"/>
       <inertial pos="0 0 0.04" mass="7.9" diaginertia="0.0708367 0.0431867 0.0613567"/>
       <geom name="pelvis_geom" class="contact" type="box" pos="0 0 0.04"
@@ -34,15 +34,15 @@
               euler="1.5708 0 0"/>
         <body name="left_thigh_link" pos="0 0 -0.03">
           <joint name="left_hip_pitch" type="hinge" axis="0 1 0" range="-1.5 1.5" armature="0.0024843" damping="1.89524" frictionloss="0.05"/>
-          <inertial pos="0 0 -0.18" mass="0.295522" diaginertia="0.00320826 0.00320826 3.32463e-05"/>
+          <inertial pos="0 0 -0.165" mass="0.270896" diaginertia="0.00247361 0.00247361 3.04757e-05"/>
           <geom name="left_thigh_geom" class="visual" type="capsule"
-                fromto="0 0 0 0 0 -0.36" size="0.015"/>
-          <body name="left_shin_link" pos="0 0 -0.36">
+                fromto="0 0 0 0 0 -0.33" size="0.015"/>
+          <body name="left_shin_link" pos="0 0 -0.33">
             <joint name="left_knee" type="hinge" axis="0 1 0" range="-1.5 1.5" armature="0.00558967" damping="3.88929" frictionloss="0.05"/>
-            <inertial pos="0 0 -0.155" mass="0.254478" diaginertia="0.00205226 0.00205226 2.86287e-05"/>
+            <inertial pos="0 0 -0.17" mass="0.279104" diaginertia="0.00270441 0.00270441 3.13993e-05"/>
             <geom name="left_shin_geom" class="visual" type="capsule"
-                  fromto="0 0 0 0 0 -0.31" size="0.015"/>
-            <body name="left_foot_link" pos="0 0 -0.31">
+                  fromto="0 0 0 0 0 -0.34" size="0.015"/>
+            <body name="left_foot_link" pos="0 0 -0.34">
               <joint name="left_ankle" type="hinge" axis="0 1 0" range="-0.75 0.75" armature="0.0099372" damping="6.68095" frictionloss="0.05"/>
               <inertial pos="0.025 0 -0.025" mass="0.1" diaginertia="3.33333e-05 0.000216667 0.000243333"/>
               <geom name="left_foot_geom" class="contact" type="box" pos="0.025 0 -0.025"
@@ -68,15 +68,15 @@
               euler="1.5708 0 0"/>
         <body name="right_thigh_link" pos="0 0 -0.03">
           <joint name="right_hip_pitch" type="hinge" axis="0 1 0" range="-1.5 1.5" armature="0.0024843" damping="1.89524" frictionloss="0.05"/>
-          <inertial pos="0 0 -0.18" mass="0.295522" diaginertia="0.00320826 0.00320826 3.32463e-05"/>
+          <inertial pos="0 0 -0.165" mass="0.270896" diaginertia="0.00247361 0.00247361 3.04757e-05"/>
           <geom name="right_thigh_geom" class="visual" type="capsule"
-                fromto="0 0 0 0 0 -0.36" size="0.015"/>
-          <body name="right_shin_link" pos="0 0 -0.36">
+                fromto="0 0 0 0 0 -0.33" size="0.015"/>
+          <body name="right_shin_link" pos="0 0 -0.33">
             <joint name="right_knee" type="hinge" axis="0 1 0" range="-1.5 1.5" armature="0.00558967" damping="3.88929" frictionloss="0.05"/>
-            <inertial pos="0 0 -0.155" mass="0.254478" diaginertia="0.00205226 0.00205226 2.86287e-05"/>
+            <inertial pos="0 0 -0.17" mass="0.279104" diaginertia="0.00270441 0.00270441 3.13993e-05"/>
             <geom name="right_shin_geom" class="visual" type="capsule"
-                  fromto="0 0 0 0 0 -0.31" size="0.015"/>
-            <body name="right_foot_link" pos="0 0 -0.31">
+                  fromto="0 0 0 0 0 -0.34" size="0.015"/>
+            <body name="right_foot_link" pos="0 0 -0.34">
               <joint name="right_ankle" type="hinge" axis="0 1 0" range="-0.75 0.75" armature="0.0099372" damping="6.68095" frictionloss="0.05"/>
               <inertial pos="0.025 0 -0.025" mass="0.1" diaginertia="3.33333e-05 0.000216667 0.000243333"/>
               <geom name="right_foot_geom" class="contact" type="box" pos="0.025 0 -0.025"
@@ -148,6 +148,6 @@
     <touch name="right_foot_force" site="right_foot_touch"/>
   </sensor>
   <keyframe>
-    <key name="home" qpos="0 0 0.744289 1 0 0 0 0 0 -0.230947 0.5 -0.269053 -0 0 -0.230947 0.5 -0.269053" ctrl="0 0 -0.230947 0.5 -0.269053 0 -0.230947 0.5 -0.269053"/>
+    <key name="home" qpos="0 0 0.744176 1 0 0 0 0 0 -0.253811 0.5 -0.246189 -0 0 -0.253811 0.5 -0.246189" ctrl="0 0 -0.253811 0.5 -0.246189 0 -0.253811 0.5 -0.246189"/>
   </keyframe>
 </mujoco>
