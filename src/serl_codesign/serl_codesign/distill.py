@@ -22,7 +22,9 @@ from serl_codesign.evolve import peak_rss_mb
 from serl_codesign.runfiles import read_best_design, student_checkpoint, teacher_checkpoint
 from serl_codesign.training import learn_with_progress, load_run_config, make_env, preset_of
 
-EVAL_ROBOTS = 256  # robots of the final student / teacher evaluation, each with its own pushes
+# Robots of the final student / teacher evaluation, each with its own pushes, per preset (the
+# smoke preset's tests need the evaluation to run, not its statistics).
+EVAL_ROBOTS = {"smoke": 16, "cpu": 256, "paper": 256}
 EVAL_SEED = 4242  # re-seeds every random stream of the evaluation (commands, noise, DR, pushes)
 
 
@@ -156,7 +158,7 @@ def eval_stats(preset, task: str, design: tuple[float, float], student, teacher,
                eval_seed: int = EVAL_SEED) -> dict:
     """The phase-2 evaluation: EVAL_ROBOTS robots of `design` at 0.5 m/s, each with its own
     pushes; student, teacher, and the teacher on the student's v̂."""
-    env = make_env(preset, task, np.array([design]), seed=seed + 1, envs_per_individual=EVAL_ROBOTS,
+    env = make_env(preset, task, np.array([design]), seed=seed + 1, envs_per_individual=EVAL_ROBOTS[preset.name],
                    pushes="per_robot")
     return {"eval_seed": eval_seed,
             "student": student_stats(env, student, 0.5, eval_seed),
