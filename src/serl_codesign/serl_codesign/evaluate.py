@@ -33,7 +33,7 @@ class RolloutStats:
     reward: np.ndarray  # (N,) accumulated reward until the first fall (the episode return)
     fell: np.ndarray  # (N,) bool
     vel_error: np.ndarray  # (N,) mean |v_xy - cmd_xy| while upright
-    mean_vx: np.ndarray  # (N,) mean forward velocity while upright
+    mean_vx: np.ndarray  # (N,) mean ground speed along the robot's heading while upright (heading_speed)
     mean_power: np.ndarray  # (N,) mean sum |tau qd| while upright, W
     distance: np.ndarray  # (N,) x travelled while upright
     # (N,) mean sum max(tau qd, 0) while upright, W: the motors' positive work only (no
@@ -48,6 +48,15 @@ class RolloutStats:
     speed_over: np.ndarray | None = None  # (nu,)
     speed_samples: int = 0
     speed_peak: np.ndarray | None = None  # (nu,) rad/s
+
+
+def heading_speed(base_quat: np.ndarray, vel_world: np.ndarray) -> np.ndarray:
+    """(N,) ground speed along each robot's heading (its yaw), m/s. A robot that slowly turns
+    while running stays 'forward' here; world x would count one that turned round as going
+    backwards (a 20 s max_velocity rollout curves by more than 90 degrees)."""
+    w, x, y, z = base_quat.T
+    yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return vel_world[:, 0] * np.cos(yaw) + vel_world[:, 1] * np.sin(yaw)
 
 
 def rollout(env: SerlEnv, policy, steps: int, settle_steps: int = 50) -> RolloutStats:
@@ -87,7 +96,7 @@ def rollout(env: SerlEnv, policy, steps: int, settle_steps: int = 50) -> Rollout
             if t >= settle_steps:
                 m = alive
                 err[m] += np.linalg.norm(r.base_lin_vel_body[m, :2] - env.command[m, :2], axis=1)
-                vx[m] += r.base_lin_vel_world[m, 0]
+                vx[m] += heading_speed(r.base_quat[m], r.base_lin_vel_world[m])
                 power[m] += np.abs(r.joint_power[m]).sum(axis=1)
                 positive[m] += np.maximum(r.joint_power[m], 0.0).sum(axis=1)
                 count[m] += 1
