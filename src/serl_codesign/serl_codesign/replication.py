@@ -141,15 +141,15 @@ def between_seeds(answers: list[list[float]], intervals: list[dict], goal_m: flo
 def summarize(out: Path, seeds: Sequence[int]) -> dict:
     """replication.json from the finished seed runs under `out`."""
     answers: dict[str, list[list[float]]] = {a: [] for a in ANSWERS}
-    sweeps = []
+    sweeps, fits = [], []
     for seed in seeds:
         run = seed_dir(out, seed)
         best = json.loads((run / "best_design.json").read_text())
         for a in ANSWERS:
             answers[a].append(_pair(best[a]))
+        fits.append(best["history_fit"])
         opt = json.loads((run / "sweep.json").read_text())["grid_optimum"]
         sweeps.append({"seed": seed, "optimum": _pair(opt), "interval": opt["interval_5_95"]})
-    fits = [json.loads((seed_dir(out, s) / "best_design.json").read_text())["history_fit"] for s in seeds]
     spread = {a: _spread(answers[a]) for a in ANSWERS}
     pooled = pooled_history_fit(out, seeds)
     return {
