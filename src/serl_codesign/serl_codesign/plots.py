@@ -383,3 +383,51 @@ def plot_comparison(result: dict[str, Any], out_png: Path) -> Path:
     fig.suptitle("Wow Orin vs Cassie vs Unitree H1, same settings (serl compare)")
     fig.tight_layout()
     return _save(fig, Path(out_png))
+
+
+def plot_retrain(summary: dict[str, Any], out_png: Path) -> Path:
+    """retrain.json side by side: the shared teacher's fitness and the per-design retrained
+    policies' fitness on the same grid, and one against the other with the rank correlation,
+    so one sees whether the two rank the designs alike."""
+    designs = np.asarray(summary["designs"], dtype=np.float64)
+    thigh, shin = np.unique(designs[:, 0]), np.unique(designs[:, 1])
+    index = {(round(t, 4), round(s, 4)): k for k, (t, s) in enumerate(designs)}
+
+    def grid(values: list[float]) -> np.ndarray:
+        g = np.full((thigh.size, shin.size), np.nan)
+        for i, t in enumerate(thigh):
+            for j, s in enumerate(shin):
+                k = index.get((round(t, 4), round(s, 4)))
+                g[i, j] = np.nan if k is None else values[k]
+        return g
+
+    retrained = np.asarray(summary["reward"], dtype=np.float64)
+    shared = summary.get("shared_teacher_reward")
+    panels = [("per-design retrained policies", retrained)]
+    if shared is not None:
+        panels.insert(0, ("shared, morphology-conditioned teacher", np.asarray(shared, dtype=np.float64)))
+    fig, axes = plt.subplots(1, len(panels) + (shared is not None), figsize=(5.2 * (len(panels) + 1), 4.6),
+                             constrained_layout=True, squeeze=False)
+    for ax, (title, values) in zip(axes[0], panels, strict=False):
+        g = grid(list(values))
+        mesh = ax.pcolormesh(thigh, shin, g.T, cmap="viridis", shading="nearest")
+        fig.colorbar(mesh, ax=ax, label="fitness (reward per step, resets counted)")
+        i, j = np.unravel_index(np.nanargmax(g), g.shape)
+        ax.plot(thigh[i], shin[j], marker="*", ms=16, color="red", mec="k", ls="none",
+                label=f"best ({thigh[i]:.2f}, {shin[j]:.2f})")
+        ax.set_xlabel("thigh length [m]")
+        ax.set_ylabel("shin length [m]")
+        ax.set_title(title)
+        ax.legend(loc="best", fontsize="small")
+    if shared is not None:
+        ax = axes[0][-1]
+        ax.scatter(panels[0][1], retrained, c="tab:blue")
+        for (t, s), a, b in zip(designs, panels[0][1], retrained, strict=True):
+            ax.annotate(f"{t:.2f}/{s:.2f}", (a, b), fontsize=6, alpha=0.7)
+        lo, hi = summary["spearman_interval"]
+        ax.set_title(f"Spearman {summary['spearman']:.2f} (5-95 %: {lo:.2f} to {hi:.2f})")
+        ax.set_xlabel("shared teacher fitness")
+        ax.set_ylabel("retrained fitness")
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"Retrain sweep: {len(designs)} designs, {summary['budget_env_steps']:,} env steps each")
+    return _save(fig, Path(out_png))

@@ -83,7 +83,7 @@ def retrain_sweep(run_dir: Path, grid_step: float = 0.05, iterations: int | None
                   num_cpus: int | None = None, cpus_per_job: float = 1.0, out: Path | None = None) -> dict:
     """Every design of the grid retrained as its own Ray job, then compared with the run's
     shared-teacher fitness sweep (RUN/sweep.json) on the same designs. Writes
-    RUN/sweep_retrain.json and `out` (default RUN/retrain.json)."""
+    RUN/sweep_retrain.json, `out` (default RUN/retrain.json) and its figure beside it (.png)."""
     from serl_codesign.jobs import Job, run_jobs
     from serl_codesign.training import preset_of
 
@@ -120,4 +120,7 @@ def retrain_sweep(run_dir: Path, grid_step: float = 0.05, iterations: int | None
     out = out or run_dir / "retrain.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(summary, indent=1))
+    from serl_codesign.plots import plot_retrain
+
+    plot_retrain(summary, out.with_suffix(".png"))
     return summary
