@@ -26,6 +26,7 @@ import torch
 
 from serl_codesign.evaluate import G, cost_of_transport, robot_mass, rollout_at, speed_limit_metrics
 from serl_codesign.runfiles import RunFileError, teacher_checkpoint
+from serl_codesign.tasks.base import FORWARD_SPEED_CLIP_MPS
 from serl_codesign.training import load_run_config, load_teacher, make_env, preset_of, robot_of
 from wow_orin_description.robots import ROBOTS, load_robot
 
@@ -144,7 +145,7 @@ def compare(runs: list[Path], out: Path, num_envs: int = 64, seed: int = 12345,
         checks[robot] = {**check, "runs": {t: str(p) for t, p in tasks.items()}}
     result = {
         "cot_speed_mps": COT_SPEED_MPS, "cot_froude": COT_FROUDE, "num_envs": num_envs, "seed": seed,
-        "episode_s": episode_s, "settle_s": settle_s,
+        "episode_s": episode_s, "settle_s": settle_s, "forward_reward_clip_mps": FORWARD_SPEED_CLIP_MPS[1],
         "cot_rule": "P / (m g v), P = sum over joints of max(tau qd, 0) (positive power, no regeneration), "
                     "v = mean forward speed reached, median over upright robots",
         "robots": entries, "orderings": orderings(entries), "checks": checks,

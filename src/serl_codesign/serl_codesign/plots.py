@@ -363,7 +363,7 @@ def plot_comparison(result: dict[str, Any], out_png: Path) -> Path:
     Froude number. A missing value (no upright robot) is drawn as an empty bar."""
     robots = [e["robot"] for e in result["robots"]]
     x = np.arange(len(robots))
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4.6))
     panels = (("cot", "cost of transport", (("cot", f"ours at {result['cot_speed_mps']:g} m/s"),
                                             ("cot_at_froude", f"ours at Fr = {result['cot_froude']:g}"))),
               ("max_velocity_mps", "maximum velocity (m/s)", (("max_velocity_mps", "ours"),)),
@@ -376,10 +376,13 @@ def plot_comparison(result: dict[str, Any], out_png: Path) -> Path:
             vals = [np.nan if v is None else v for v in vals]
             ax.bar(x + (k - (len(bars) - 1) / 2) * w, vals, w, label=label,
                    color="0.6" if key is None else None)
+        if paper_key == "max_velocity_mps" and result.get("forward_reward_clip_mps") is not None:
+            ax.axhline(result["forward_reward_clip_mps"], color="k", ls="--", lw=1,
+                       label=f"reward clip {result['forward_reward_clip_mps']:g} m/s")
         ax.set_xticks(x, robots)
         ax.set_title(title)
         ax.grid(axis="y", alpha=0.3)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=2)
     fig.suptitle("Wow Orin vs Cassie vs Unitree H1, same settings (serl compare)")
     fig.tight_layout()
     return _save(fig, Path(out_png))

@@ -84,8 +84,13 @@ def _track_ang(r: RewardInputs) -> np.ndarray:
     return np.exp(-((r.command[:, 2] - r.ang_vel_body[:, 2]) ** 2) / r.sigma)
 
 
+# max_velocity's forward-speed reward is clipped here, the same for every robot: a robot that
+# reaches it gains nothing by running faster (serl compare draws it on its speed panel).
+FORWARD_SPEED_CLIP_MPS = (-1.0, 3.0)
+
+
 def _forward(r: RewardInputs) -> np.ndarray:
-    return np.clip(r.lin_vel_body[:, 0], -1.0, 3.0)
+    return np.clip(r.lin_vel_body[:, 0], *FORWARD_SPEED_CLIP_MPS)
 
 
 def _lateral(r: RewardInputs) -> np.ndarray:
