@@ -31,7 +31,7 @@ from serl_codesign.training import load_run_config, load_teacher, make_env, pres
 from wow_orin_description.robots import ROBOTS, load_robot
 
 COT_SPEED_MPS = 0.5  # inside every robot's command range (Wow Orin's: up to 0.8 m/s)
-COT_FROUDE = 0.05  # Wow Orin at its SERL design: about 0.59 m/s; H1 0.63, Cassie 0.69
+COT_FROUDE = 0.05  # Wow Orin at its SERL design: 0.57 m/s (l = 0.67 m); H1 0.63, Cassie 0.69
 SETTLE_S = 1.0  # serl evaluate's: speeds and power from the episode's second second on
 KEYS = ("robot", "mass_kg", "max_joint_torque_nm", "leg_length_m", "cot", "cot_speed_mps", "cot_at_froude",
         "max_velocity_mps", "froude", "fall_rate")
