@@ -406,18 +406,23 @@ def plot_retrain(summary: dict[str, Any], out_png: Path) -> Path:
 
     retrained = np.asarray(summary["reward"], dtype=np.float64)
     shared = summary.get("shared_teacher_reward")
-    panels = [("per-design retrained policies", retrained)]
+    panels = [("per-design retrained policies", retrained, "retrained")]
     if shared is not None:
-        panels.insert(0, ("shared, morphology-conditioned teacher", np.asarray(shared, dtype=np.float64)))
+        panels.insert(0, ("shared, morphology-conditioned teacher", np.asarray(shared, dtype=np.float64),
+                          "shared_teacher"))
     fig, axes = plt.subplots(1, len(panels) + (shared is not None), figsize=(5.2 * (len(panels) + 1), 4.6),
                              constrained_layout=True, squeeze=False)
-    for ax, (title, values) in zip(axes[0], panels, strict=False):
+    for ax, (title, values, key) in zip(axes[0], panels, strict=False):
         g = grid(list(values))
         mesh = ax.pcolormesh(thigh, shin, g.T, cmap="viridis", shading="nearest")
         fig.colorbar(mesh, ax=ax, label="fitness (reward per step, resets counted)")
         i, j = np.unravel_index(np.nanargmax(g), g.shape)
         ax.plot(thigh[i], shin[j], marker="*", ms=16, color="red", mec="k", ls="none",
-                label=f"best ({thigh[i]:.2f}, {shin[j]:.2f})")
+                label=f"best cell ({thigh[i]:.2f}, {shin[j]:.2f})")
+        fitted = summary.get("optimum", {}).get(key)
+        if fitted is not None:
+            ax.plot(fitted["thigh_m"], fitted["shin_m"], marker="X", ms=12, color="white", mec="k", ls="none",
+                    label=f"fitted surface's optimum ({fitted['thigh_m']:.2f}, {fitted['shin_m']:.2f})")
         ax.set_xlabel("thigh length [m]")
         ax.set_ylabel("shin length [m]")
         ax.set_title(title)

@@ -78,6 +78,15 @@ def spearman_interval(a: np.ndarray, b: np.ndarray, n_boot: int = 2000, seed: in
     return [float(np.quantile(vals, 0.05)), float(np.quantile(vals, 0.95))] if len(vals) else [float("nan")] * 2
 
 
+def grid_optimum(values: np.ndarray, reward: np.ndarray) -> dict:
+    """The design maximising a quadratic surface fitted to `reward` over the grid (the fitness
+    sweep's estimate, serl_codesign.sweep), so the two sweeps' answers can be set side by side."""
+    from serl_codesign.sweep import quadratic_optimum
+
+    i, j, _ = quadratic_optimum(values, np.asarray(reward).reshape(len(values), len(values)))
+    return {"thigh_m": float(values[i]), "shin_m": float(values[j])}
+
+
 def retrain_sweep(run_dir: Path, grid_step: float = 0.05, iterations: int | None = None, envs: int = 64,
                   episode_s: float = 10.0, seed: int = 777, address: str | None = None,
                   num_cpus: int | None = None, cpus_per_job: float = 1.0, out: Path | None = None) -> dict:
@@ -115,7 +124,9 @@ def retrain_sweep(run_dir: Path, grid_step: float = 0.05, iterations: int | None
         shared_reward = np.array([grid[ix[round(t, 4)], ix[round(s, 4)]] for t, s in designs])
         summary.update({"shared_teacher_reward": shared_reward.round(5).tolist(),
                         "spearman": spearman(reward, shared_reward),
-                        "spearman_interval": spearman_interval(reward, shared_reward)})
+                        "spearman_interval": spearman_interval(reward, shared_reward),
+                        "optimum": {"retrained": grid_optimum(values, reward),
+                                    "shared_teacher": grid_optimum(values, shared_reward)}})
     (run_dir / "sweep_retrain.json").write_text(json.dumps(summary, indent=1))
     out = out or run_dir / "retrain.json"
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -91,6 +91,8 @@ def test_retrain_sweep_is_one_job_per_design_and_ranks_against_the_shared_teache
     assert out["budget_env_steps"] > 0 and -1.0 <= out["spearman"] <= 1.0
     assert json.loads((tmp_path / "retrain.json").read_text()) == json.loads(json.dumps(out))
     assert (tmp_path / "retrain.png").stat().st_size > 10_000  # the side-by-side figure
+    for answer in out["optimum"].values():  # each sweep's fitted optimum, on the grid
+        assert answer["thigh_m"] in (0.2, 0.3, 0.4) and answer["shin_m"] in (0.2, 0.3, 0.4)
 
 
 def test_spearman_and_its_interval() -> None:
