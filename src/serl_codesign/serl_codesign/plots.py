@@ -410,7 +410,7 @@ def plot_retrain(summary: dict[str, Any], out_png: Path) -> Path:
     if shared is not None:
         panels.insert(0, ("shared, morphology-conditioned teacher", np.asarray(shared, dtype=np.float64),
                           "shared_teacher"))
-    fig, axes = plt.subplots(1, len(panels) + (shared is not None), figsize=(5.2 * (len(panels) + 1), 4.6),
+    fig, axes = plt.subplots(1, len(panels) + (shared is not None), figsize=(5.2 * (len(panels) + 1), 5.2),
                              constrained_layout=True, squeeze=False)
     for ax, (title, values, key) in zip(axes[0], panels, strict=False):
         g = grid(list(values))
@@ -426,7 +426,7 @@ def plot_retrain(summary: dict[str, Any], out_png: Path) -> Path:
         ax.set_xlabel("thigh length [m]")
         ax.set_ylabel("shin length [m]")
         ax.set_title(title)
-        ax.legend(loc="best", fontsize="small")
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), fontsize="small")
     if shared is not None:
         ax = axes[0][-1]
         ax.scatter(panels[0][1], retrained, c="tab:blue")

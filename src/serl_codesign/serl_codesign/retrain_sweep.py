@@ -80,11 +80,16 @@ def spearman_interval(a: np.ndarray, b: np.ndarray, n_boot: int = 2000, seed: in
 
 def grid_optimum(values: np.ndarray, reward: np.ndarray) -> dict:
     """The design maximising a quadratic surface fitted to `reward` over the grid (the fitness
-    sweep's estimate, serl_codesign.sweep), so the two sweeps' answers can be set side by side."""
+    sweep's estimate, serl_codesign.sweep), so the two sweeps' answers can be set side by side;
+    with the surface's rise over the grid and the cells' scatter about it."""
     from serl_codesign.sweep import quadratic_optimum
 
-    i, j, _ = quadratic_optimum(values, np.asarray(reward).reshape(len(values), len(values)))
-    return {"thigh_m": float(values[i]), "shin_m": float(values[j])}
+    grid = np.asarray(reward, dtype=np.float64).reshape(len(values), len(values))
+    i, j, fit = quadratic_optimum(values, grid)
+    # how far the surface rises over the grid against the cells' scatter about it: a ranking
+    # is only as good as this ratio
+    return {"thigh_m": float(values[i]), "shin_m": float(values[j]),
+            "surface_range": float(fit.max() - fit.min()), "residual_std": float((grid - fit).std())}
 
 
 def retrain_sweep(run_dir: Path, grid_step: float = 0.05, iterations: int | None = None, envs: int = 64,
