@@ -7,7 +7,7 @@ the warm-up) and, in the same process on the same engine and robots, the physics
 reset at a time. The bound is measured before and after the training iterations and pooled,
 so a drift in the machine's load shows in both.
 
-    python benchmarks/train_throughput.py --json [--preset cpu] [--iterations N]
+    python benchmarks/train_throughput.py --json [--preset cpu] [--iterations N] [--precision auto]
 
 env_steps_per_s = robots x steps_per_env / (collection + learning) per iteration, the mean
 over the timed iterations (one untimed iteration first: allocations, first-call costs).
@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import json
 import os
 import tempfile
@@ -28,7 +29,7 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch starts its t
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from serl_codesign.presets import get_preset  # noqa: E402
+from serl_codesign.presets import PRECISIONS, get_preset, native_bf16  # noqa: E402
 from serl_codesign.training import make_env, make_runner, train_cfg_for  # noqa: E402
 
 
@@ -53,8 +54,10 @@ def physics_bound(env, steps: int, blocks: int) -> tuple[int, float]:
     return total, wall
 
 
-def run(preset_name: str, iterations: int, seed: int, bound_blocks: int) -> dict:
+def run(preset_name: str, iterations: int, seed: int, bound_blocks: int, precision: str | None = None) -> dict:
     preset = get_preset(preset_name)
+    if precision is not None:
+        preset = dataclasses.replace(preset, precision=precision)
     torch.set_num_threads(preset.torch_threads)
     torch.manual_seed(seed)
     env = make_env(preset, "locomotion", mixed_designs(preset.population_size, seed), seed=seed)
@@ -102,6 +105,7 @@ def run(preset_name: str, iterations: int, seed: int, bound_blocks: int) -> dict
         "preset": preset.name,
         "precision": "bf16" if getattr(alg, "use_mixed_precision", False) else "fp32",
         "threads": torch.get_num_threads(),
+        "cpu_native_bf16": native_bf16(),
         "engine_threads": env.engine.n_threads,
         "num_envs": env.num_envs,
         "steps_per_env": steps,
@@ -119,12 +123,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--preset", default="cpu", choices=("cpu", "paper", "smoke"))
     p.add_argument("--iterations", type=int, default=5, help="timed PPO iterations (after one untimed)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--precision", choices=PRECISIONS, default=None,
+                   help="override the preset's precision (default: the preset's, 'auto')")
     p.add_argument("--bound-blocks", type=int, default=2,
                    help="zero-action blocks of steps_per_env steps, before and after training each")
     a = p.parse_args(argv)
     if a.iterations < 1 or a.bound_blocks < 1:
         p.error("--iterations and --bound-blocks must be >= 1")
-    print(json.dumps(run(a.preset, a.iterations, a.seed, a.bound_blocks)))
+    print(json.dumps(run(a.preset, a.iterations, a.seed, a.bound_blocks, a.precision)))
     return 0
 
 

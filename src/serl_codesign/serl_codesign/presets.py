@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
-PRECISIONS = ("fp32", "bf16")
+PRECISIONS = ("auto", "fp32", "bf16")
 
 
 @dataclass(frozen=True)
@@ -21,11 +21,12 @@ class Preset:
     mini_batches: int
     variance_threshold: float
     torch_threads: int = 2
-    # The PPO update's forward pass and losses under torch.autocast("cpu", bfloat16) (rsl_rl's
-    # use_mixed_precision; weights, gradients and Adam stay fp32): about half the update's
-    # time on a CPU with AMX / AVX512-BF16. The rollout's inference stays fp32. "fp32" for a
-    # CPU without native bf16, where autocast is emulated and slower.
-    precision: str = "bf16"
+    # "bf16": the PPO update's forward pass and losses under torch.autocast("cpu", bfloat16)
+    # (rsl_rl's use_mixed_precision; weights, gradients and Adam stay fp32): about half the
+    # update's time on a CPU with AMX / AVX512-BF16. On a CPU without them autocast is
+    # emulated and the update ~10x slower (measured on an AVX2-only EPYC), so "auto" (the
+    # default) picks bf16 only where the CPU has native bf16. The rollout stays fp32.
+    precision: str = "auto"
 
     def __post_init__(self) -> None:
         if self.precision not in PRECISIONS:
@@ -47,6 +48,22 @@ PRESETS = {
     "cpu": Preset("cpu", 32, 16, 200, 10, 20, 48, (256, 128, 64), 4, 4, 1e-4),
     "smoke": Preset("smoke", 8, 2, 4, 2, 3, 16, (64, 64), 2, 2, 0.0),
 }
+
+
+def native_bf16() -> bool:
+    """Whether this CPU computes bf16 matrix products natively (AMX tiles or AVX512-BF16)."""
+    import torch
+
+    return bool(torch.cpu._is_amx_tile_supported() or torch.cpu._is_avx512_bf16_supported())
+
+
+def resolve_precision(precision: str) -> str:
+    """The precision a run uses: "auto" becomes "bf16" on a CPU with native bf16, else "fp32"."""
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
+    if precision == "auto":
+        return "bf16" if native_bf16() else "fp32"
+    return precision
 
 
 def get_preset(name: str) -> Preset:

@@ -17,7 +17,7 @@ from rsl_rl.runners import OnPolicyRunner
 from tqdm import tqdm
 
 from serl_codesign.env import EnvConfig, SerlEnv
-from serl_codesign.presets import Preset, get_preset
+from serl_codesign.presets import Preset, get_preset, resolve_precision
 from serl_codesign.runfiles import read_run_config, teacher_checkpoint
 from serl_codesign.tasks import make_task
 from serl_codesign.teacher import ppo_train_cfg
@@ -67,7 +67,7 @@ def learn_with_progress(runner, iterations: int, log_path: Path, desc: str, chun
 
 def train_cfg_for(preset: Preset) -> dict:
     return ppo_train_cfg(list(preset.hidden_dims), preset.steps_per_env, preset.epochs, preset.mini_batches,
-                         mixed_precision=preset.precision == "bf16")
+                         mixed_precision=resolve_precision(preset.precision) == "bf16")
 
 
 def make_env(preset: Preset, task_name: str, designs: np.ndarray, seed: int, num_envs: int | None = None,

@@ -17,7 +17,7 @@ import pytest
 import torch
 
 from serl_codesign.env import EnvConfig, SerlEnv
-from serl_codesign.presets import PRESETS, get_preset
+from serl_codesign.presets import PRESETS, get_preset, native_bf16, resolve_precision
 from serl_codesign.tasks import make_task
 from serl_codesign.training import make_env, make_runner, train_cfg_for
 
@@ -33,11 +33,23 @@ PPO_VALUES = {"class_name": "serl_codesign.teacher:SerlPPO", "learning_rate": 1e
 def test_presets_use_the_fast_path_with_the_same_ppo(name):
     preset = get_preset(name)
     alg = train_cfg_for(preset)["algorithm"]
-    assert preset.precision == "bf16" and alg["use_mixed_precision"] is True
+    assert preset.precision == "auto" and alg["use_mixed_precision"] is native_bf16()
     assert {k: alg[k] for k in PPO_VALUES} == PPO_VALUES
     assert (alg["num_learning_epochs"], alg["num_mini_batches"]) == (preset.epochs, preset.mini_batches)
-    fp32 = train_cfg_for(dataclasses.replace(preset, precision="fp32"))
-    assert fp32["algorithm"]["use_mixed_precision"] is False
+    for precision, mixed in (("fp32", False), ("bf16", True)):
+        cfg = train_cfg_for(dataclasses.replace(preset, precision=precision))
+        assert cfg["algorithm"]["use_mixed_precision"] is mixed
+
+
+def test_auto_precision_is_bf16_only_where_the_cpu_has_native_bf16(monkeypatch):
+    """bf16 autocast on a CPU without AMX / AVX512-BF16 is emulated and about 10x slower."""
+    for amx, avx512_bf16, expected in ((True, False, "bf16"), (False, True, "bf16"), (False, False, "fp32")):
+        monkeypatch.setattr(torch.cpu, "_is_amx_tile_supported", lambda v=amx: v)
+        monkeypatch.setattr(torch.cpu, "_is_avx512_bf16_supported", lambda v=avx512_bf16: v)
+        assert resolve_precision("auto") == expected
+        assert resolve_precision("fp32") == "fp32" and resolve_precision("bf16") == "bf16"
+    with pytest.raises(ValueError, match="precision must be one of"):
+        resolve_precision("fp16")
 
 
 @pytest.mark.parametrize("field,value,words", [("precision", "fp16", "precision must be one of"),
@@ -50,7 +62,7 @@ def test_bad_preset_values_are_rejected(field, value, words):
 def test_update_runs_in_bf16_with_fused_adam_and_rollout_in_fp32():
     """The update's forward pass is autocast to bf16 while the rollout's inference and every
     parameter (and Adam's state) stay fp32; one PPO iteration changes the weights."""
-    preset = get_preset("smoke")
+    preset = dataclasses.replace(get_preset("smoke"), precision="bf16")  # emulated where not native
     torch.manual_seed(0)
     env = make_env(preset, "locomotion", np.array([[0.25, 0.30], [0.35, 0.38]]), seed=0)
     runner = make_runner(env, train_cfg_for(preset), log_dir=None)
@@ -177,7 +189,7 @@ def test_push_state_is_held_for_half_a_second_after_a_push(env):
 
 def test_train_throughput_benchmark_prints_its_figures():
     p = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "train_throughput.py"), "--json",
-                        "--preset", "smoke", "--iterations", "1", "--bound-blocks", "1"],
+                        "--preset", "smoke", "--iterations", "1", "--bound-blocks", "1", "--precision", "bf16"],
                        capture_output=True, text=True, timeout=300, env=dict(os.environ, OMP_WAIT_POLICY="PASSIVE"))
     assert p.returncode == 0, p.stderr
     res = json.loads(p.stdout.strip().splitlines()[-1])
