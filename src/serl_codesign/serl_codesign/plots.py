@@ -394,14 +394,12 @@ def plot_retrain(summary: dict[str, Any], out_png: Path) -> Path:
     so one sees whether the two rank the designs alike."""
     designs = np.asarray(summary["designs"], dtype=np.float64)
     thigh, shin = np.unique(designs[:, 0]), np.unique(designs[:, 1])
-    index = {(round(t, 4), round(s, 4)): k for k, (t, s) in enumerate(designs)}
+    cell = np.searchsorted(thigh, designs[:, 0]), np.searchsorted(shin, designs[:, 1])
 
-    def grid(values: list[float]) -> np.ndarray:
+    def grid(values: np.ndarray) -> np.ndarray:
+        """Values on the (thigh, shin) grid; a cell no design holds stays NaN."""
         g = np.full((thigh.size, shin.size), np.nan)
-        for i, t in enumerate(thigh):
-            for j, s in enumerate(shin):
-                k = index.get((round(t, 4), round(s, 4)))
-                g[i, j] = np.nan if k is None else values[k]
+        g[cell] = values
         return g
 
     retrained = np.asarray(summary["reward"], dtype=np.float64)
@@ -413,7 +411,7 @@ def plot_retrain(summary: dict[str, Any], out_png: Path) -> Path:
     fig, axes = plt.subplots(1, len(panels) + (shared is not None), figsize=(5.2 * (len(panels) + 1), 5.2),
                              constrained_layout=True, squeeze=False)
     for ax, (title, values, key) in zip(axes[0], panels, strict=False):
-        g = grid(list(values))
+        g = grid(values)
         mesh = ax.pcolormesh(thigh, shin, g.T, cmap="viridis", shading="nearest")
         fig.colorbar(mesh, ax=ax, label="fitness (reward per step, resets counted)")
         i, j = np.unravel_index(np.nanargmax(g), g.shape)
