@@ -52,14 +52,16 @@ def peak_rss_mb() -> float:
 def _check_resumable(before: dict, now: dict, out: Path) -> None:
     """A resumed run must be the run it continues. Only the number of evolution iterations may
     differ, so that a finished run can be extended: every chunk depends on (seed, chunk) alone,
-    so the extension equals a run started with the larger number."""
+    so the extension equals a run started with the larger number. The update's precision is a
+    speed setting, not the run's identity: a run started as "bf16" (the default until
+    2026-12-17) resumes as "auto", and on another CPU (changing the update's last bits)."""
     now = json.loads(json.dumps(now))  # tuples as the saved file has them: lists
     old_defaults = {"pushes": "shared", "randomization": "per_robot"}  # runs from before these keys
     old_defaults |= {"robot": "wow_orin", "design": None}  # evolve runs (serl train writes both)
     for key in ("task", "preset", "seed", "pushes", "randomization", "preset_values", "robot", "design"):
         a, b = before.get(key, old_defaults.get(key)), now.get(key, old_defaults.get(key))
         if key == "preset_values" and isinstance(a, dict):
-            a, b = {**a, "num_evolutions": None}, {**b, "num_evolutions": None}
+            a, b = ({**v, "num_evolutions": None, "precision": None} for v in (a, b))
         if a != b:
             raise ValueError(f"--resume with {key}={now.get(key)!r}, but {out} was started with "
                              f"{key}={before.get(key)!r}")

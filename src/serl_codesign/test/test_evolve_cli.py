@@ -156,6 +156,20 @@ def test_resume_refuses_other_settings(tmp_path: Path):
     assert p.returncode == 2 and "pushes='per_replica'" in stderr and "Traceback" not in stderr
 
 
+def test_resume_accepts_another_precision_but_not_other_preset_values(tmp_path: Path):
+    """A run written as "bf16" (the default before "auto") resumes; a changed network does not."""
+    from serl_codesign.evolve import _check_resumable
+    from serl_codesign.presets import get_preset
+
+    now = {"task": "locomotion", "preset": "smoke", "seed": 0, "preset_values": get_preset("smoke").to_dict()}
+    before = json.loads(json.dumps(now))
+    before["preset_values"]["precision"] = "bf16"
+    _check_resumable(before, now, tmp_path)
+    before["preset_values"]["hidden_dims"] = [32, 32]
+    with pytest.raises(ValueError, match="preset_values"):
+        _check_resumable(before, now, tmp_path)
+
+
 def test_bad_arguments_exit_2(tmp_path: Path):
     p = _serl("sweep", "--run", str(tmp_path / "nothing"))
     _, stderr = p.communicate(timeout=120)
