@@ -24,7 +24,7 @@ class Preset:
     # "bf16": the PPO update's forward pass and losses under torch.autocast("cpu", bfloat16)
     # (rsl_rl's use_mixed_precision; weights, gradients and Adam stay fp32): about half the
     # update's time on a CPU with AMX / AVX512-BF16. On a CPU without them autocast is
-    # emulated and the update ~10x slower (measured on an AVX2-only EPYC), so "auto" (the
+    # emulated and the update 7-10x slower (measured on an AVX2-only EPYC), so "auto" (the
     # default) picks bf16 only where the CPU has native bf16. The rollout stays fp32.
     precision: str = "auto"
 
@@ -51,10 +51,12 @@ PRESETS = {
 
 
 def native_bf16() -> bool:
-    """Whether this CPU computes bf16 matrix products natively (AMX tiles or AVX512-BF16)."""
+    """Whether this CPU computes bf16 matrix products natively (AMX tiles or AVX512-BF16).
+    torch's probes are private: a torch without them counts as no native bf16 (fp32, safe)."""
     import torch
 
-    return bool(torch.cpu._is_amx_tile_supported() or torch.cpu._is_avx512_bf16_supported())
+    probes = (getattr(torch.cpu, name, None) for name in ("_is_amx_tile_supported", "_is_avx512_bf16_supported"))
+    return any(bool(probe()) for probe in probes if probe is not None)
 
 
 def resolve_precision(precision: str) -> str:
