@@ -22,9 +22,11 @@ from serl_codesign.evolve import peak_rss_mb
 from serl_codesign.runfiles import read_best_design, student_checkpoint, teacher_checkpoint
 from serl_codesign.training import learn_with_progress, load_run_config, make_env, preset_of
 
-# Robots of the final student / teacher evaluation, each with its own pushes, per preset (the
-# smoke preset's tests need the evaluation to run, not its statistics).
+# Robots of the final student / teacher evaluation, each with its own pushes, per preset, and
+# its length: the task's whole episode, except for smoke, whose tests need the evaluation to
+# run, not its statistics (6 s: past the 1 s settle and one 5 s push interval).
 EVAL_ROBOTS = {"smoke": 16, "cpu": 256, "paper": 256}
+EVAL_EPISODE_S = {"smoke": 6.0}
 EVAL_SEED = 4242  # re-seeds every random stream of the evaluation (commands, noise, DR, pushes)
 
 
@@ -146,9 +148,10 @@ class TeacherOnEstimate:
         self.student.reset(dones)
 
 
-def student_stats(env: SerlEnv, policy, speed: float, seed: int) -> dict:
-    """Tracking error and falls at one commanded speed; estimator RMSE when available."""
-    st = rollout_at(env, policy, (speed, 0.0, 0.0), env.max_episode_length, seed)
+def student_stats(env: SerlEnv, policy, speed: float, seed: int, steps: int | None = None) -> dict:
+    """Tracking error and falls at one commanded speed over `steps` (default: the task's
+    episode); estimator RMSE when available."""
+    st = rollout_at(env, policy, (speed, 0.0, 0.0), steps or env.max_episode_length, seed)
     up = ~st.fell
     return {"tracking_error_mps": float(st.vel_error[up].mean()) if up.any() else None,
             "fall_rate": float(st.fell.mean()), "velocity_rmse_mps": st.velocity_rmse}
@@ -160,10 +163,12 @@ def eval_stats(preset, task: str, design: tuple[float, float], student, teacher,
     pushes; student, teacher, and the teacher on the student's v̂."""
     env = make_env(preset, task, np.array([design]), seed=seed + 1, envs_per_individual=EVAL_ROBOTS[preset.name],
                    pushes="per_robot")
-    return {"eval_seed": eval_seed,
-            "student": student_stats(env, student, 0.5, eval_seed),
-            "teacher": student_stats(env, teacher, 0.5, eval_seed),
-            "teacher_on_student_velocity": student_stats(env, TeacherOnEstimate(teacher, student), 0.5, eval_seed)}
+    episode_s = EVAL_EPISODE_S.get(preset.name)
+    steps = round(episode_s / env.dt) if episode_s is not None else env.max_episode_length
+    policies = {"student": student, "teacher": teacher,
+                "teacher_on_student_velocity": TeacherOnEstimate(teacher, student)}
+    return {"eval_seed": eval_seed, "eval_steps": steps,
+            **{name: student_stats(env, policy, 0.5, eval_seed, steps) for name, policy in policies.items()}}
 
 
 def distill(run_dir: Path, design: str = "best", iterations: int | None = None, num_envs: int = 512,
