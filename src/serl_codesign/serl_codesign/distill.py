@@ -148,10 +148,9 @@ class TeacherOnEstimate:
         self.student.reset(dones)
 
 
-def student_stats(env: SerlEnv, policy, speed: float, seed: int, steps: int | None = None) -> dict:
-    """Tracking error and falls at one commanded speed over `steps` (default: the task's
-    episode); estimator RMSE when available."""
-    st = rollout_at(env, policy, (speed, 0.0, 0.0), steps or env.max_episode_length, seed)
+def student_stats(env: SerlEnv, policy, speed: float, seed: int, steps: int) -> dict:
+    """Tracking error and falls at one commanded speed over `steps`; estimator RMSE when available."""
+    st = rollout_at(env, policy, (speed, 0.0, 0.0), steps, seed)
     up = ~st.fell
     return {"tracking_error_mps": float(st.vel_error[up].mean()) if up.any() else None,
             "fall_rate": float(st.fell.mean()), "velocity_rmse_mps": st.velocity_rmse}
