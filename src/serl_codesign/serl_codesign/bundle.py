@@ -14,9 +14,9 @@ from tensordict import TensorDict
 from serl_codesign.distill import student_runner
 from serl_codesign.env import VELOCITY_SCALE
 from serl_codesign.outputs import refuse_overlap
-from serl_codesign.runfiles import read_best_design, read_json, read_run_config, student_checkpoint, teacher_checkpoint
+from serl_codesign.runfiles import read_json, read_run_config, student_checkpoint, teacher_checkpoint
 from serl_codesign.student_gate import check_student
-from serl_codesign.training import make_env, preset_of
+from serl_codesign.training import design_of, make_env, preset_of
 from wow_orin_policy.bundle import (
     LEGACY_STUDENT_FILES,
     REQUIRED_FILES,
@@ -109,7 +109,7 @@ def make_bundle(run_dir: Path, out: Path, replication: Path | None = None, force
     refuse_overlap("--out", [out / f for f in (*REQUIRED_FILES, *LEGACY_STUDENT_FILES)],
                    bundle_inputs(run_dir, replication))
     rc = read_run_config(run_dir)
-    best = read_best_design(run_dir)
+    best = design_of(run_dir)
     teacher_checkpoint(run_dir)  # tensors only: a bundle never ships a teacher.pt that runs code
     metrics_path = run_dir / "distill" / "distill_metrics.json"
     metrics = read_json(metrics_path, "distill metrics") if metrics_path.exists() else None

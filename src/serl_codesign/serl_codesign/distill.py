@@ -25,11 +25,17 @@ from serl_codesign.runfiles import (
     BUILD_ERRORS,
     RunFileError,
     describe_error,
-    read_best_design,
     student_checkpoint,
     teacher_checkpoint,
 )
-from serl_codesign.training import learn_with_progress, load_run_config, make_env, preset_of
+from serl_codesign.training import (
+    command_draws_of,
+    design_of,
+    learn_with_progress,
+    load_run_config,
+    make_env,
+    preset_of,
+)
 from wow_orin_runtime.command import held, progress
 
 # Robots of the final student / teacher evaluation, each with its own pushes, per preset, and
@@ -142,7 +148,7 @@ def load_teacher_weights(runner, teacher_ck: dict, run_dir: Path) -> None:
 
 def parse_design(run_dir: Path, design: str) -> tuple[float, float]:
     if design == "best":
-        b = read_best_design(run_dir)
+        b = design_of(run_dir)
         return float(b["thigh_m"]), float(b["shin_m"])
     try:
         t, s = (float(x) for x in design.split(","))
@@ -250,7 +256,7 @@ def distill(run_dir: Path, design: str = "best", iterations: int | None = None, 
     torch.set_num_threads(preset.torch_threads)
     # The design is fixed: each robot draws its own pushes (EnvConfig.pushes).
     env = make_env(preset, task, np.array([[t, s]]), seed=seed, envs_per_individual=num_envs, pushes="per_robot",
-                   push_interval_s=push_interval_s)
+                   push_interval_s=push_interval_s, commands=command_draws_of(run_dir))
     if prev is not None:  # a warm start may widen the student's layout, never narrow it
         was = prev["cfg"]["student"]
         estimator_memory = estimator_memory or bool(was.get("estimator_memory", False))

@@ -18,7 +18,14 @@ from tqdm import tqdm
 
 from serl_codesign.env import EnvConfig, SerlEnv
 from serl_codesign.presets import Preset, get_preset, resolve_precision
-from serl_codesign.runfiles import BUILD_ERRORS, RunFileError, describe_error, read_run_config, teacher_checkpoint
+from serl_codesign.runfiles import (
+    BUILD_ERRORS,
+    RunFileError,
+    describe_error,
+    read_best_design,
+    read_run_config,
+    teacher_checkpoint,
+)
 from serl_codesign.tasks import make_task
 from serl_codesign.teacher import ppo_train_cfg
 from wow_orin_runtime.command import progress
@@ -133,6 +140,21 @@ def robot_of(run_dir: Path) -> tuple[str, tuple[float, float] | None]:
     rc = load_run_config(run_dir)
     d = rc.get("design")
     return rc.get("robot", "wow_orin"), (None if d is None else (float(d[0]), float(d[1])))
+
+
+def design_of(run_dir: Path) -> dict:
+    """The design a run answers, as best_design.json holds it: a `serl train` run's fixed design
+    (phase 2 distils a deployment teacher trained there), else the GA's best_design.json."""
+    _, fixed = robot_of(run_dir)
+    if fixed is not None:
+        return {"thigh_m": fixed[0], "shin_m": fixed[1], "answer": "the fixed design of serl train"}
+    return read_best_design(run_dir)
+
+
+def command_draws_of(run_dir: Path) -> str:
+    """EnvConfig.commands for phase 2: per_robot where the teacher learned from per-robot command
+    draws (`serl train --draws per_robot`), so the student sees the same command space."""
+    return "per_robot" if load_run_config(run_dir).get("draws") == "per_robot" else "shared"
 
 
 def preset_of(run_dir: Path) -> tuple[Preset, str, int]:
