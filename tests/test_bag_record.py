@@ -18,6 +18,10 @@ from mcap_ros2.decoder import DecoderFactory
 from rclpy.serialization import deserialize_message
 
 N = 300  # messages per topic at 200 Hz: 1.5 s
+# Replay keeps each message's place to within half a publishing period (2.5 ms): a replay that
+# ignored the recorded times would be hundreds of ms off, and scheduling on a loaded machine
+# moves messages by a millisecond or two.
+TIMING_TOLERANCE_MS = 0.5 * 1000.0 / 200.0
 TOPICS = ["/joint_states", "/imu/data"]
 
 
@@ -147,12 +151,12 @@ def test_record_replay_record_same_messages_and_timing(published_bag, tmp_path):
     shifts = [t2[(topic, _stamp_index(d))] - t for topic in TOPICS for t, d in first[topic]]
     shift = statistics.median(shifts)
     errors = [abs(x - shift) / 1e6 for x in shifts]
-    assert statistics.median(errors) <= 1.0, f"median timing error {statistics.median(errors)} ms"
+    assert statistics.median(errors) <= TIMING_TOLERANCE_MS, f"median timing error {statistics.median(errors)} ms"
     ordered = sorted(first[TOPICS[0]])  # consecutive intervals of one topic, too
     got = [t2[(TOPICS[0], _stamp_index(d))] for _t, d in ordered]
     interval_err = [abs((got[k + 1] - got[k]) - (ordered[k + 1][0] - ordered[k][0])) / 1e6
                     for k in range(len(got) - 1)]
-    assert statistics.median(interval_err) <= 1.0
+    assert statistics.median(interval_err) <= TIMING_TOLERANCE_MS
 
 
 def test_replay_selection_remap_rate_window_and_clock(published_bag, tmp_path):

@@ -23,8 +23,10 @@ def _start(pkg: str, exe: str, ns: str, env: dict) -> object:
     import subprocess
 
     # Lockstep (the sim advances one control period per command): the walk is the same on a
-    # loaded machine, only slower in wall time. One clock per domain: robot 2's sim publishes none.
-    clock = ["-p", "publish_clock:=false"] if exe == "sim_node" and ns == "/robot2" else []
+    # loaded machine, only slower in wall time. Two sims are two worlds, each with its own time:
+    # robot 2's sim and policy take their clock on /robot2/clock (one clock per topic), so robot
+    # 2's policy ticks on its own sim's time, not on robot 1's.
+    clock = ["-r", "/clock:=/robot2/clock"] if ns == "/robot2" else []
     return subprocess.Popen([installed_exe(pkg, exe), "--ros-args", "-r", f"__ns:={ns}", "-p", f"bundle:={BUNDLE}",
                              "-p", "lockstep:=true", *clock], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)

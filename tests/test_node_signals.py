@@ -27,6 +27,9 @@ BUNDLE = ROOT / "bundles" / "wow_orin_serl"
 # imports and the node's construction, 1.5 once it runs.
 MOMENTS = {"start-up": 0.0, "shortly after": 1.5}
 SIGNALS = [signal.SIGINT, signal.SIGTERM]
+# A signal held during the heavy imports acts when they finish: seconds here, a minute on a
+# machine loaded by a training run and other tests.
+EXIT_WAIT_S = 120
 
 
 def _start(exe: str, env: dict[str, str], *params: str) -> subprocess.Popen:
@@ -37,11 +40,11 @@ def _start(exe: str, env: dict[str, str], *params: str) -> subprocess.Popen:
 def _end(proc: subprocess.Popen, sig: int) -> tuple[int, str]:
     proc.send_signal(sig)
     try:
-        out, _ = proc.communicate(timeout=20)
+        out, _ = proc.communicate(timeout=EXIT_WAIT_S)
     except subprocess.TimeoutExpired:
         proc.kill()
         out, _ = proc.communicate()
-        pytest.fail(f"no exit within 20 s of signal {sig}:\n{out}")
+        pytest.fail(f"no exit within {EXIT_WAIT_S} s of signal {sig}:\n{out}")
     return proc.returncode, out
 
 

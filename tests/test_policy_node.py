@@ -35,6 +35,8 @@ ROBOT = load_robot()
 
 SENSOR_TIMEOUT = 0.1  # the node's documented default
 DT = 0.02  # the test bundle's control period
+# A refusing node exits after importing torch and reading the bundle: seconds, a minute on a loaded machine.
+EXIT_WAIT_S = 180
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +49,7 @@ def test_bad_bundle_exits_2_with_one_line(ros_env, tmp_path) -> None:
     b = make_bundle(tmp_path / "b")
     (b / "policy.yaml").write_text((b / "policy.yaml").read_text().replace("  dim: 38", "  dim: 41"))
     proc = start(exe, ros_env, f"bundle:={b}")
-    out = stop(proc) if proc.wait(timeout=60) is None else proc.stdout.read()
+    out = stop(proc) if proc.wait(timeout=EXIT_WAIT_S) is None else proc.stdout.read()
     assert proc.returncode == 2, out
     assert "Traceback" not in out and "policy.yaml" in out and "observation.dim" in out, out
     errors = [ln for ln in out.splitlines() if "error" in ln.lower()]
@@ -57,7 +59,7 @@ def test_bad_bundle_exits_2_with_one_line(ros_env, tmp_path) -> None:
 def _refused(ros_env, bundle, *params: str) -> str:
     proc = start(installed_exe("wow_orin_policy", "policy_node"), ros_env, f"bundle:={bundle}", *params)
     try:
-        proc.wait(timeout=60)
+        proc.wait(timeout=EXIT_WAIT_S)
     finally:
         out = stop(proc)
     assert proc.returncode == 2, out
