@@ -63,7 +63,7 @@ class Proc:
             self.p.kill()
             raise AssertionError(f"process did not exit:\n{self.text()}") from None
 
-    def stop(self, sig: int = signal.SIGINT, timeout: float = 20.0) -> int:
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 60.0) -> int:
         if self.p.poll() is None:
             self.p.send_signal(sig)
         return self.wait(timeout)

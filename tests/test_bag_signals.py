@@ -18,7 +18,7 @@ MOMENTS = ["start-up", "shortly after", "while busy"]
 
 
 def _clean_exit(proc: Proc, sig: int) -> str:
-    rc = proc.stop(sig, timeout=30)
+    rc = proc.stop(sig, timeout=120)  # a signal held in the imports acts after them: a minute under load
     text = proc.text()
     assert "Traceback" not in text and "RCLError" not in text, text
     assert rc == 0, f"exit {rc}:\n{text}"

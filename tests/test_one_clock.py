@@ -152,8 +152,11 @@ def test_record_exclude_skips_topics(ros_env, tmp_path) -> None:
     rec = subprocess.Popen([str(BIN / "record"), "--all", "--exclude", "^/imu", "-o", str(out)], env=ros_env,
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        time.sleep(2.0)  # the recorder discovers topics every 0.2 s
-        r = subprocess.run([str(BIN / "replay"), str(bag), "--delay", "1.0"], env=ros_env, capture_output=True,
+        started = ""  # the recorder is up (its imports take seconds on a loaded machine) ...
+        while "recording to" not in started and rec.poll() is None:
+            started = rec.stdout.readline() if rec.stdout else ""
+        # ... and discovers the replay's topics every 0.2 s during the replay's delay
+        r = subprocess.run([str(BIN / "replay"), str(bag), "--delay", "2.0"], env=ros_env, capture_output=True,
                            text=True, timeout=120)
         assert r.returncode == 0, r.stderr
         time.sleep(1.0)
