@@ -1,4 +1,5 @@
-"""Shared test fixtures: installed executables and an isolated ROS 2 environment per test."""
+"""Shared test fixtures: installed executables, an isolated ROS 2 environment per test, and
+MuJoCo Warp's kernels compiled once per run."""
 
 from __future__ import annotations
 
@@ -56,3 +57,20 @@ def wait_signals_held(pid: int, timeout: float = 20.0) -> None:
             return
         time.sleep(0.005)
     raise AssertionError(f"process {pid} never held SIGTERM")
+
+
+@pytest.fixture(scope="session")
+def warp_kernels() -> float:
+    """MuJoCo Warp's kernels compiled (or loaded from Warp's kernel cache) once per pytest run,
+    on Warp's CPU device: one robot stepped once. Returns the seconds it took (about 50 s the
+    first time on a machine, seconds once the cache holds them)."""
+    import numpy as np
+
+    from wow_orin_sim.config import EngineConfig
+    from wow_orin_sim.engine import make_engine
+
+    t0 = time.time()
+    engine = make_engine(np.array([[0.33, 0.34]]), EngineConfig(backend="warp", device="cpu"))
+    engine.step(engine.default_pose)
+    engine.close()
+    return time.time() - t0

@@ -38,6 +38,8 @@ DEPENDENCIES: dict[str, tuple[str | None, str]] = {
     "onnxruntime": (None, "onnxruntime"),
     "imageio_ffmpeg": (None, "imageio-ffmpeg"),
     "ray": (None, "ray"),
+    "warp": (None, "warp-lang"),
+    "mujoco_warp": (None, "mujoco-warp"),
 }
 ROS_PACKAGE = re.compile(
     r"^(rclpy|ament_index_python|rcl_interfaces|builtin_interfaces|std_srvs|launch|launch_ros|\w+_msgs)$")

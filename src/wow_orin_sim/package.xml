@@ -3,7 +3,7 @@
 <package format="3">
   <name>wow_orin_sim</name>
   <version>0.1.0</version>
-  <description>MuJoCo physics for Wow Orin: the batched engine for training and the ROS 2 simulation node.</description>
+  <description>MuJoCo physics for Wow Orin: the batched engine for training (C MuJoCo or MuJoCo Warp) and the ROS 2 simulation node.</description>
   <maintainer email="dev@wow-orin.org">Wow Orin developers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>wow_orin_description</exec_depend>
@@ -21,6 +21,9 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-mujoco-pip</exec_depend>
   <!-- pip: imageio-ffmpeg -->
+  <!-- pip: mujoco-warp -->
+  <!-- pip: warp-lang -->
+  <!-- pip: torch -->
   <exec_depend>python3-pil</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>

@@ -52,6 +52,8 @@ def _evolve(a: argparse.Namespace) -> int:
     from serl_codesign.presets import get_preset
 
     if a.seeds is not None:  # one Ray job per seed, OUT/seed<k>/
+        if a.backend != "mujoco":
+            raise ValueError("--seeds runs the mujoco backend only; start one --seed run per seed for --backend warp")
         from serl_codesign.jobs import read_result, run_jobs
         from serl_codesign.replication import evolve_jobs
 
@@ -62,7 +64,8 @@ def _evolve(a: argparse.Namespace) -> int:
     preset = get_preset(a.preset)
     if a.evolutions is not None:
         preset = dataclasses.replace(preset, num_evolutions=a.evolutions)
-    best = evolve(a.task, preset, a.seed, Path(a.out), resume=a.resume, pushes=a.pushes)
+    best = evolve(a.task, preset, a.seed, Path(a.out), resume=a.resume, pushes=a.pushes, backend=a.backend,
+                  device=a.device)
     print(json.dumps(best))
     return 0
 
@@ -76,7 +79,8 @@ def _train(a: argparse.Namespace) -> int:
     design = robot_design(a.robot, a.thigh, a.shin)
     print(json.dumps(train(a.robot, a.task, get_preset(a.preset), a.seed, Path(a.out), design=design,
                            pushes=a.pushes, resume=a.resume, iterations=a.iterations, draws=a.draws,
-                           eval_every=a.eval_every, eval_episodes=a.eval_episodes, eval_episode_s=a.eval_episode_s)))
+                           eval_every=a.eval_every, eval_episodes=a.eval_episodes, eval_episode_s=a.eval_episode_s,
+                           backend=a.backend, device=a.device)))
     return 0
 
 
@@ -133,7 +137,8 @@ def _evaluate(a: argparse.Namespace) -> int:
         print(json.dumps({who: {k: out[who][k] for k in ("worst_class_fall_rate", "worst_class")}
                           for who in ("student", "teacher")}))
         return 0
-    print(json.dumps(evaluate(Path(a.run), num_envs=a.num_envs, episode_s=a.episode_s, episodes=a.episodes)))
+    print(json.dumps(evaluate(Path(a.run), num_envs=a.num_envs, episode_s=a.episode_s, episodes=a.episodes,
+                              backend=a.backend, device=a.device)))
     return 0
 
 
@@ -189,6 +194,16 @@ def _ray_options(p: argparse.ArgumentParser) -> None:
                    help="CPUs Ray reserves for each job (torch threads follow)")
 
 
+def _backend_options(p: argparse.ArgumentParser, run_default: bool = False) -> None:
+    """--backend and --device (wow_orin_sim.config; docs/gpu.md says which to pick)."""
+    from wow_orin_sim.config import BACKENDS, DEVICES
+
+    p.add_argument("--backend", choices=BACKENDS, default=None if run_default else "mujoco",
+                   help="physics engine: mujoco (C MuJoCo on CPU threads) or warp (MuJoCo Warp)"
+                        + ("; default: the run's own" if run_default else "; part of the run: --resume keeps it"))
+    p.add_argument("--device", choices=DEVICES, default="cpu", help="where the warp backend runs")
+
+
 Subparsers = argparse._SubParsersAction  # what add_subparsers returns
 
 
@@ -207,6 +222,7 @@ def _evolve_parser(sub: Subparsers, tasks: tuple[str, ...], presets: tuple[str, 
                         "individual gets push k (both fair between individuals)")
     e.add_argument("--evolutions", type=number(int, 1, 10_000), default=None,
                    help="override the preset's number of evolution iterations")
+    _backend_options(e)
     _ray_options(e)
     e.set_defaults(func=_evolve)
 
@@ -248,6 +264,7 @@ def _evaluate_parser(sub: Subparsers, tasks: tuple[str, ...], presets: tuple[str
     v.add_argument("--student", default=None,
                    help="a distill/finetune folder: the per_command table of its student.pt and of the teacher "
                         "at its design, with the estimator's RMSE per class (FOLDER/per_command.json)")
+    _backend_options(v, run_default=True)
     v.set_defaults(func=_evaluate)
 
 
@@ -325,6 +342,7 @@ def _train_parser(sub: Subparsers, tasks: tuple[str, ...], presets: tuple[str, .
     t.add_argument("--eval-episodes", type=number(int, 1, 65536), default=128,
                    help="robots per command class at each learning-curve point")
     t.add_argument("--eval-episode-s", type=HORIZON_S, default=10.0, help="episode length of a learning-curve point")
+    _backend_options(t)
     t.set_defaults(func=_train)
 
 

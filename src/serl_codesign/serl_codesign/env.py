@@ -33,8 +33,8 @@ from serl_codesign.tasks.observations import (
 from serl_codesign.tasks.terminations import TerminationInputs, any_terminated, compute_terminations
 from wow_orin_description import load_robot, registry
 from wow_orin_policy import observation as obs_lib
-from wow_orin_sim.config import EngineConfig, PushConfig, RandomizationConfig
-from wow_orin_sim.engine import BatchedEngine, Readouts
+from wow_orin_sim.config import EngineConfig, PushConfig, RandomizationConfig, check_backend
+from wow_orin_sim.engine import BatchedEngine, Readouts, make_engine
 
 __all__ = ["PRIVILEGED_VEL_DIM", "VELOCITY_SCALE", "EnvConfig", "SerlEnv"]
 
@@ -61,9 +61,14 @@ class EnvConfig:
     # shared: one command draw per replica index, the same for every individual (fair
     # rules). per_robot: each robot its own draw (a fixed design: the deployment teacher).
     commands: str = "shared"
+    # The engine (wow_orin_sim.config.BACKENDS): C MuJoCo on CPU threads, or MuJoCo Warp on
+    # `device` (cpu or cuda; the observations, rewards and the learner then live there too).
+    backend: str = "mujoco"
+    device: str = "cpu"
 
     def __post_init__(self) -> None:
         registry.check_name(self.robot)
+        check_backend(self.backend, self.device)
         if self.num_envs % self.envs_per_individual:
             raise ValueError("num_envs must be a multiple of envs_per_individual")
         if self.pushes not in PUSH_MODES:
@@ -74,7 +79,8 @@ class EnvConfig:
 
 class SerlEnv(VecEnv):
     """Batched locomotion of one robot kind (Wow Orin by default) for PPO (teacher) and
-    distillation (student): rsl_rl's VecEnv over the batched engine, on the CPU."""
+    distillation (student): rsl_rl's VecEnv over the batched engine (EnvConfig.backend). The
+    MDP terms run on the CPU; the tensors it hands the learner are on `EnvConfig.device`."""
 
     cfg: EnvConfig
     task: TaskConfig
@@ -100,7 +106,7 @@ class SerlEnv(VecEnv):
         task = robot_rules.task_for(task, spec)
         self.task = task
         self.num_envs = cfg.num_envs
-        self.device = "cpu"
+        self.device = cfg.device
         n = self.num_envs
         # First push half an interval in, so that short chunks of PPO iterations see pushes too.
         pushes_on = "push_robots" in task.events
@@ -108,10 +114,10 @@ class SerlEnv(VecEnv):
                           max_velocity_mps=task.push_max_velocity_mps,
                           shared=cfg.pushes != "per_robot", first_s=task.push_interval_s / 2,
                           streams=cfg.envs_per_individual if cfg.pushes == "per_replica" else 1)
-        self.engine = BatchedEngine(
+        self.engine = make_engine(
             self._expand(designs),
             EngineConfig(physics_dt=cfg.physics_dt, control_dt=cfg.control_dt, n_threads=cfg.n_threads,
-                         randomization=cfg.randomization, push=push),
+                         randomization=cfg.randomization, push=push, backend=cfg.backend, device=cfg.device),
             seed=seed, robot=spec,
         )
         self.num_actions = self.engine.nu
@@ -227,7 +233,7 @@ class SerlEnv(VecEnv):
             "policy": torch.from_numpy(policy),
             "privileged": torch.from_numpy(observation_group(PRIVILEGED_TERMS, self.task.privileged, inputs)),
             "critic": torch.from_numpy(observation_group(CRITIC_TERMS, self.task.critic, inputs)),
-        }, batch_size=[self.num_envs])
+        }, batch_size=[self.num_envs], device=self.device)
 
     def targets(self, actions: np.ndarray) -> np.ndarray:
         a = np.clip(actions, -self.task.action_clip, self.task.action_clip)
@@ -262,7 +268,7 @@ class SerlEnv(VecEnv):
         self.last_action = a
 
         dones = terminated | time_outs
-        extras: dict[str, Any] = {"time_outs": torch.from_numpy(time_outs & ~terminated)}
+        extras: dict[str, Any] = {"time_outs": torch.from_numpy(time_outs & ~terminated).to(self.device)}
         done_ids = np.flatnonzero(dones)
         if len(done_ids):
             ep = {f"rew_{k}": float(np.mean(v[done_ids])) for k, v in self._episode_sums.items()}
@@ -275,7 +281,8 @@ class SerlEnv(VecEnv):
             self._reset(done_ids)
         self.terminated = terminated
         obs = self.get_observations()
-        return obs, torch.from_numpy(reward.astype(np.float32)), torch.from_numpy(dones), extras
+        return (obs, torch.from_numpy(reward.astype(np.float32)).to(self.device),
+                torch.from_numpy(dones).to(self.device), extras)
 
     def _reward(self, r: Readouts, a: np.ndarray, terminated: np.ndarray) -> np.ndarray:
         """This step's reward (the task's weighted terms, summed in order), added to the episode

@@ -15,7 +15,7 @@ from serl_codesign.env import SerlEnv
 from serl_codesign.per_command import evaluate_classes
 from serl_codesign.rollout import G, robot_mass, rollout_at, speed_limit_metrics
 from serl_codesign.runfiles import read_best_design, teacher_checkpoint
-from serl_codesign.training import load_teacher, make_env, preset_of, robot_of
+from serl_codesign.training import backend_of, load_teacher, make_env, preset_of, robot_of
 
 # Commands off the forward axis (vx, vy, yaw rate) at which the locomotion teacher's falls
 # are reported too: standing, backwards, sideways, turning, all inside the task's ranges.
@@ -27,11 +27,13 @@ OTHER_COMMANDS = {
 
 def evaluate(run_dir: Path, speeds: tuple[float, ...] = (0.25, 0.5, 0.75), num_envs: int = 64,
              seed: int = 12345, design: tuple[float, float] | None = None, episode_s: float | None = None,
-             episodes: int = 300) -> dict:
+             episodes: int = 300, backend: str | None = None, device: str = "cpu") -> dict:
     """Each robot meets its own pushes (`per_robot`): 64 robots x 4 pushes per episode, not the
     4 pushes that one stream shared by all of them would give. A task that tracks commands
     also gets the per_command table (per_command.py), `episodes` robots per class, with and
-    without pushes; its worst class's fall rate is the headline `worst_class_fall_rate`."""
+    without pushes; its worst class's fall rate is the headline `worst_class_fall_rate`.
+    `backend`: the engine to evaluate on (default: the run's own; a teacher trained on one
+    backend evaluates on the other)."""
     run_dir = Path(run_dir)
     preset, task, _ = preset_of(run_dir)
     robot, fixed = robot_of(run_dir)
@@ -39,12 +41,14 @@ def evaluate(run_dir: Path, speeds: tuple[float, ...] = (0.25, 0.5, 0.75), num_e
     teacher_checkpoint(run_dir)  # checked before the robots are built (load_teacher reads it again)
     design = design or fixed or (best["thigh_m"], best["shin_m"])
     designs = np.tile(np.asarray(design, dtype=np.float64), (num_envs, 1))
-    env = make_env(preset, task, designs, seed=seed, envs_per_individual=1, pushes="per_robot", robot=robot)
+    backend = backend or backend_of(run_dir)
+    env = make_env(preset, task, designs, seed=seed, envs_per_individual=1, pushes="per_robot", robot=robot,
+                   backend=backend, device=device)
     runner = load_teacher(run_dir, env)
     policy = runner.get_inference_policy()
     steps = env.max_episode_length if episode_s is None else int(round(episode_s / env.dt))  # 20 s, pushes every 5 s
-    out: dict = {"task": task, "design": list(design), "num_envs": num_envs, "seed": seed,
-                 "episode_s": steps * env.dt, "tracking": {}}
+    out: dict = {"task": task, "design": list(design), "num_envs": num_envs, "seed": seed, "backend": backend,
+                 "device": device, "episode_s": steps * env.dt, "tracking": {}}
     mass = robot_mass(env)
     if task == "max_velocity":
         speeds = (1.0,)  # trained with the constant 'go' command only: nothing to track
@@ -79,7 +83,7 @@ def evaluate(run_dir: Path, speeds: tuple[float, ...] = (0.25, 0.5, 0.75), num_e
 
         def class_env(push: bool) -> SerlEnv:
             return make_env(preset, task, class_designs, seed=seed, envs_per_individual=1, pushes="per_robot",
-                            robot=robot, pushes_on=push)
+                            robot=robot, pushes_on=push, backend=backend, device=device)
 
         out.update(evaluate_classes(class_env, policy, steps, seed))
         out["push_max_velocity_mps"] = env.task.push_max_velocity_mps

@@ -31,7 +31,8 @@ from serl_codesign.training import make_env, make_runner, train_cfg_for
 
 
 def evolve(task: str, preset: Preset, seed: int, out: Path, resume: bool = False,
-           stop_after_chunks: int | None = None, pushes: str = "shared") -> dict:
+           stop_after_chunks: int | None = None, pushes: str = "shared", backend: str = "mujoco",
+           device: str = "cpu") -> dict:
     """Run SERL into `out`; returns the best design. `stop_after_chunks` (tests) stops early
     as if killed after that many chunks were checkpointed. `pushes` (EnvConfig.pushes), both
     fair between individuals: `shared`, one push stream for all robots (2 pushes per chunk);
@@ -39,15 +40,16 @@ def evolve(task: str, preset: Preset, seed: int, out: Path, resume: bool = False
     as the commands already are), so the teacher meets 16 times as many different pushes.
     Domain randomisation is fair too: replica k of every individual gets draw k for the
     whole chunk. The run stops at the preset's number of evolutions or when a stopping rule
-    of the GA fires (`GeneticAlgorithm.stop_rule`; history.csv and best_design.json say which)."""
+    of the GA fires (`GeneticAlgorithm.stop_rule`; history.csv and best_design.json say which).
+    `backend`/`device`: the engine (EnvConfig.backend), part of the run's identity."""
     out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(preset.torch_threads)
     ga = GeneticAlgorithm(GAConfig(population_size=preset.population_size,
                                    variance_threshold=preset.variance_threshold), seed=seed)
     warm_rng = np.random.default_rng([seed, 99])
     train_cfg = train_cfg_for(preset)
-    ck = read_run_files(out, run_config(task, preset, seed, pushes, train_cfg, ga), resume)
-    run = start_run(task, preset, seed, out, pushes, ga, warm_rng, train_cfg)
+    ck = read_run_files(out, run_config(task, preset, seed, pushes, train_cfg, ga, backend), resume)
+    run = start_run(task, preset, seed, out, pushes, ga, warm_rng, train_cfg, backend, device)
     if ck is not None:
         restore(run, ck)
     if not run_chunks(run, stop_after_chunks, chunk=_run_chunk):
@@ -56,11 +58,12 @@ def evolve(task: str, preset: Preset, seed: int, out: Path, resume: bool = False
 
 
 def start_run(task: str, preset: Preset, seed: int, out: Path, pushes: str, ga: GeneticAlgorithm,
-               warm_rng: np.random.Generator, train_cfg: dict) -> Run:
+               warm_rng: np.random.Generator, train_cfg: dict, backend: str = "mujoco", device: str = "cpu") -> Run:
     """The GA's first population, the robots and a freshly seeded learner."""
     designs = ga.initial_population()
     torch.manual_seed(seed)  # the networks' initial weights
-    env = make_env(preset, task, designs, seed=seed, pushes=pushes, fair_randomization=True)
+    env = make_env(preset, task, designs, seed=seed, pushes=pushes, fair_randomization=True, backend=backend,
+                   device=device)
     runner = make_runner(env, train_cfg, log_dir=str(out / "tensorboard"))
     return Run(task, preset, seed, out, ga, warm_rng, env, runner, designs)
 

@@ -47,11 +47,14 @@ def check_resumable(before: dict, now: dict, out: Path) -> None:
     differ, so that a finished run can be extended: every chunk depends on (seed, chunk) alone,
     so the extension equals a run started with the larger number. The update's precision is a
     speed setting, not the run's identity: a run started as "bf16" (the former default)
-    resumes as "auto", and on another CPU (changing the update's last bits)."""
+    resumes as "auto", and on another CPU (changing the update's last bits). The backend is
+    its identity (another engine: other physics in float32 or float64); its device is not."""
     now = json.loads(json.dumps(now))  # tuples as the saved file has them: lists
     old_defaults: dict[str, Any] = {"pushes": "shared", "randomization": "per_robot"}  # older runs lack these
     old_defaults |= {"robot": "wow_orin", "design": None, "draws": "fair"}  # evolve runs (serl train writes them)
-    for key in ("task", "preset", "seed", "pushes", "randomization", "preset_values", "robot", "design", "draws"):
+    old_defaults["backend"] = "mujoco"  # runs from before the Warp backend
+    for key in ("task", "preset", "seed", "pushes", "randomization", "preset_values", "robot", "design", "draws",
+                "backend"):
         a, b = before.get(key, old_defaults.get(key)), now.get(key, old_defaults.get(key))
         if key == "preset_values" and isinstance(a, dict):
             a, b = ({**(v or {}), "num_evolutions": None, "precision": None} for v in (a, b))
@@ -88,10 +91,11 @@ class Run:
 ChunkStep = Callable[["Run", IO[str], tqdm], None]  # one chunk: (run, rsl_rl.log, progress bar)
 
 
-def run_config(task: str, preset: Preset, seed: int, pushes: str, train_cfg: dict, ga: GeneticAlgorithm) -> dict:
+def run_config(task: str, preset: Preset, seed: int, pushes: str, train_cfg: dict, ga: GeneticAlgorithm,
+               backend: str = "mujoco") -> dict:
     """run_config.json: what --resume compares (`check_resumable`)."""
     return {"task": task, "preset": preset.name, "seed": seed, "pushes": pushes, "randomization": "per_replica",
-            "preset_values": preset.to_dict(), "train_cfg": train_cfg, "ga": ga.cfg.to_dict()}
+            "preset_values": preset.to_dict(), "train_cfg": train_cfg, "ga": ga.cfg.to_dict(), "backend": backend}
 
 
 def read_run_files(out: Path, config: dict, resume: bool) -> dict | None:

@@ -54,7 +54,7 @@ DRAWS = ("fair", "per_robot")
 def train(robot: str, task: str, preset: Preset, seed: int, out: Path, design: tuple[float, float] | None = None,
           pushes: str = "per_replica", resume: bool = False, stop_after_chunks: int | None = None,
           iterations: int | None = None, draws: str = "fair", eval_every: int = 0, eval_episodes: int = 128,
-          eval_episode_s: float = 10.0) -> dict:
+          eval_episode_s: float = 10.0, backend: str = "mujoco", device: str = "cpu") -> dict:
     """Train the teacher of `robot` at `design` into `out`; returns train.json's content.
     `pushes` as `serl evolve --pushes` (the committed SERL runs: per_replica); `draws`
     per_robot overrides it (and the fair randomisation and commands). `iterations`: total PPO
@@ -75,7 +75,7 @@ def train(robot: str, task: str, preset: Preset, seed: int, out: Path, design: t
     it = preset.iterations_per_evolution
     chunks = (preset.warmup_iterations + it - 1) // it + preset.num_evolutions if iterations is None \
         else (iterations + it - 1) // it
-    config = {**run_config(task, preset, seed, pushes, train_cfg, ga), "robot": robot, "design": list(design),
+    config = {**run_config(task, preset, seed, pushes, train_cfg, ga, backend), "robot": robot, "design": list(design),
               "mode": "train", "draws": draws, "ppo_iterations": chunks * it}
     if per_robot:
         config["randomization"] = "per_robot"
@@ -83,7 +83,7 @@ def train(robot: str, task: str, preset: Preset, seed: int, out: Path, design: t
     designs = np.tile(np.asarray(design, dtype=np.float64), (preset.population_size, 1))
     torch.manual_seed(seed)
     env = make_env(preset, task, designs, seed=seed, pushes=pushes, fair_randomization=not per_robot, robot=robot,
-                   commands="per_robot" if per_robot else "shared")
+                   commands="per_robot" if per_robot else "shared", backend=backend, device=device)
     runner = make_runner(env, train_cfg, log_dir=str(out / "tensorboard"))  # as serl evolve: rsl_rl.log too
     run = Run(task, preset, seed, out, ga, np.random.default_rng([seed, 99]), env, runner, designs)
     if ck is not None:

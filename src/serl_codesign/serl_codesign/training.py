@@ -76,19 +76,20 @@ def make_env(preset: Preset, task_name: str, designs: np.ndarray, seed: int, num
              envs_per_individual: int | None = None, randomize: bool = True,
              pushes: str = "shared", push_interval_s: float | None = None,
              fair_randomization: bool = False, robot: str = "wow_orin", commands: str = "shared",
-             pushes_on: bool = True) -> SerlEnv:
+             pushes_on: bool = True, backend: str = "mujoco", device: str = "cpu") -> SerlEnv:
     """`push_interval_s` overrides the task's push interval (phase 2 trains on more pushes).
     `pushes_on=False`: kicks of zero size (the push clock and observations as with pushes).
     `fair_randomization`: replica k of every individual gets randomisation draw k, held until
     the env is re-seeded (the GA's fair rule); else each robot its own, redrawn at resets.
-    `robot`: wow_orin_description.registry.ROBOTS (a run's `robot_of`). `commands`: EnvConfig.commands."""
+    `robot`: wow_orin_description.registry.ROBOTS (a run's `robot_of`). `commands`: EnvConfig.commands.
+    `backend`, `device`: the engine (EnvConfig.backend) and where it runs."""
     from wow_orin_sim.config import RandomizationConfig
 
     r = envs_per_individual or preset.envs_per_individual
     n = num_envs or (len(designs) * r)
     dr = RandomizationConfig(enabled=randomize, streams=r if fair_randomization else 0)
     cfg = EnvConfig(num_envs=n, envs_per_individual=r, randomization=dr, pushes=pushes, robot=robot,
-                    commands=commands)
+                    commands=commands, backend=backend, device=device)
     task = make_task(task_name)
     if push_interval_s is not None:
         if not push_interval_s > 0:
@@ -101,7 +102,7 @@ def make_env(preset: Preset, task_name: str, designs: np.ndarray, seed: int, num
 
 def make_runner(env: SerlEnv, train_cfg: dict, log_dir: str | None) -> SerlRunner:
     with open(os.devnull, "w") as devnull, contextlib.redirect_stdout(devnull):
-        return SerlRunner(env, copy.deepcopy(train_cfg), log_dir=log_dir, device="cpu")
+        return SerlRunner(env, copy.deepcopy(train_cfg), log_dir=log_dir, device=env.device)
 
 
 def load_run_config(run_dir: Path) -> dict:
@@ -125,6 +126,11 @@ def load_teacher(run_dir: Path, env: SerlEnv) -> SerlRunner:
         raise RunFileError(f"{run_dir / 'teacher.pt'}: the teacher does not fit the run's train_cfg "
                            f"({str(e).splitlines()[0][:160]})") from None
     return runner
+
+
+def backend_of(run_dir: Path) -> str:
+    """The engine a run trained on (run_config.json's `backend`; runs that predate it: mujoco)."""
+    return str(load_run_config(run_dir).get("backend", "mujoco"))
 
 
 def robot_of(run_dir: Path) -> tuple[str, tuple[float, float] | None]:

@@ -15,6 +15,7 @@ _spec.loader.exec_module(_root)
 
 installed_exe = _root.installed_exe
 ros_env = _root.ros_env
+warp_kernels = _root.warp_kernels
 
 
 @pytest.fixture(scope="module")

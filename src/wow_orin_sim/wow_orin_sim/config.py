@@ -1,4 +1,4 @@
-"""Typed configuration of the physics engine: timing, domain randomisation, pushes."""
+"""Typed configuration of the physics engine: backend, timing, domain randomisation, pushes."""
 
 from __future__ import annotations
 
@@ -63,6 +63,20 @@ class PushConfig:
             raise ValueError("push first_s must be >= 0")
 
 
+BACKENDS = ("mujoco", "warp")  # C MuJoCo on CPU threads (engine.py); MuJoCo Warp (warp_engine.py)
+DEVICES = ("cpu", "cuda")  # where the warp backend runs; the mujoco backend is cpu only
+
+
+def check_backend(backend: str, device: str) -> None:
+    """One line naming what is wrong with a backend/device pair."""
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if device not in DEVICES:
+        raise ValueError(f"device must be one of {DEVICES}, got {device!r}")
+    if backend == "mujoco" and device != "cpu":
+        raise ValueError(f"the mujoco backend runs on the cpu only, got device {device!r} (use backend warp)")
+
+
 @dataclass(frozen=True)
 class EngineConfig:
     physics_dt: float = field(default_factory=lambda: load_robot().timing.physics_dt_s)
@@ -75,8 +89,11 @@ class EngineConfig:
     kd: dict[str, float] = field(default_factory=dict)
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
     push: PushConfig = field(default_factory=PushConfig)
+    backend: str = "mujoco"  # BACKENDS
+    device: str = "cpu"  # DEVICES (warp backend)
 
     def __post_init__(self) -> None:
+        check_backend(self.backend, self.device)
         if self.physics_dt <= 0 or self.control_dt <= 0:
             raise ValueError("physics_dt and control_dt must be > 0")
         k = self.control_dt / self.physics_dt
