@@ -56,7 +56,8 @@ def read_log(path: Path) -> dict[str, list[float]]:
 
 def read_history(path: Path) -> list[float]:
     with Path(path).open() as f:
-        return [float(r["mean_reward"]) for r in csv.DictReader(f) if r["phase"] == "warmup"]
+        # the warm-up of an evolve run (the evolution's chunks are the GA's), every chunk of a train run
+        return [float(r["mean_reward"]) for r in csv.DictReader(f) if r["phase"] in ("warmup", "train")]
 
 
 def _mean(x: list[float]) -> float:
@@ -64,7 +65,8 @@ def _mean(x: list[float]) -> float:
     return sum(v) / len(v)
 
 
-def compare(groups: dict[str, list[Path]], png: Path | None, reference: str | None = None) -> dict:
+def compare(groups: dict[str, list[Path]], png: Path | None, reference: str | None = None, chunk_iterations: int = 10,
+            title: str = "cpu preset warm-up") -> dict:
     res: dict = {}
     curves: dict[str, list[tuple[list[float], list[float]]]] = {}
     for label, dirs in groups.items():
@@ -88,11 +90,11 @@ def compare(groups: dict[str, list[Path]], png: Path | None, reference: str | No
         res["difference"] = {k: round(res[k]["mean_reward"] - res[ref]["mean_reward"], 4) for k in labels if k != ref}
         res["max_seed_spread"] = max(res[k]["seed_spread"] for k in labels)
     if png is not None:
-        _plot(curves, png)
+        _plot(curves, png, chunk_iterations, title)
     return res
 
 
-def _plot(curves: dict, png: Path) -> None:
+def _plot(curves: dict, png: Path, chunk_iterations: int = 10, title: str = "cpu preset warm-up") -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -104,12 +106,12 @@ def _plot(curves: dict, png: Path) -> None:
         for k, (rew, hist) in enumerate(runs):
             style = "-" if k == 0 else "--"
             ax1.plot(range(len(rew)), rew, style, color=c, lw=1, label=f"{label} seed {k}")
-            ax2.plot([10 * (i + 1) for i in range(len(hist))], hist, style, marker=".", color=c,
+            ax2.plot([chunk_iterations * (i + 1) for i in range(len(hist))], hist, style, marker=".", color=c,
                      label=f"{label} seed {k}")
     ax1.set(xlabel="PPO iteration", ylabel="mean episode return (rsl_rl, last 100 episodes)",
-            title="cpu preset warm-up: episode return")
+            title=f"{title}: episode return")
     ax2.set(xlabel="PPO iteration", ylabel="mean accumulated reward per individual",
-            title="per 10-iteration chunk (GA fitness)")
+            title=f"per {chunk_iterations}-iteration chunk (GA fitness)")
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
@@ -129,6 +131,8 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("--json", action="store_true", help="print one JSON object (the only output format)")
     c.add_argument("--png", help="write the curves to this PNG")
     c.add_argument("--reference", help="the label the others are compared with (default: the first)")
+    c.add_argument("--chunk-iterations", type=int, default=10, help="PPO iterations per chunk (the plot's x axis)")
+    c.add_argument("--title", default="cpu preset warm-up", help="the plot's title")
     a = p.parse_args(argv)
     if a.cmd == "run":
         run(a.seed, Path(a.out), a.preset)
@@ -141,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
         groups[label] = [Path(d) for d in dirs.split(",")]
     if a.reference is not None and a.reference not in groups:
         p.error(f"--reference {a.reference[:40]!r} is not one of the labels {sorted(groups)}")
-    print(json.dumps(compare(groups, Path(a.png) if a.png else None, a.reference)))
+    print(json.dumps(compare(groups, Path(a.png) if a.png else None, a.reference, a.chunk_iterations, a.title)))
     return 0
 
 

@@ -8,6 +8,10 @@ reset at a time. The bound is measured before and after the training iterations 
 so a drift in the machine's load shows in both.
 
     python benchmarks/train_throughput.py --json [--preset cpu] [--iterations N] [--precision auto]
+    python benchmarks/train_throughput.py --json --preset paper --backend warp --device cuda
+
+With `--backend warp` the engine is MuJoCo Warp on `--device` (the learner on the same device);
+the JSON then names the GPU (`gpu`) and the Warp version.
 
 env_steps_per_s = robots x steps_per_env / (collection + learning) per iteration, the mean
 over the timed iterations (one untimed iteration first: allocations, first-call costs).
@@ -54,13 +58,19 @@ def physics_bound(env, steps: int, blocks: int) -> tuple[int, float]:
     return total, wall
 
 
-def run(preset_name: str, iterations: int, seed: int, bound_blocks: int, precision: str | None = None) -> dict:
+def _device_name(device: str) -> str | None:
+    return torch.cuda.get_device_name(0) if device == "cuda" and torch.cuda.is_available() else None
+
+
+def run(preset_name: str, iterations: int, seed: int, bound_blocks: int, precision: str | None = None,
+        backend: str = "mujoco", device: str = "cpu") -> dict:
     preset = get_preset(preset_name)
     if precision is not None:
         preset = dataclasses.replace(preset, precision=precision)
     torch.set_num_threads(preset.torch_threads)
     torch.manual_seed(seed)
-    env = make_env(preset, "locomotion", mixed_designs(preset.population_size, seed), seed=seed)
+    env = make_env(preset, "locomotion", mixed_designs(preset.population_size, seed), seed=seed, backend=backend,
+                   device=device)
     steps = preset.steps_per_env
     physics_bound(env, 2, 1)  # warm the thread pool and caches
     b_steps, b_wall = physics_bound(env, steps, bound_blocks)
@@ -103,6 +113,9 @@ def run(preset_name: str, iterations: int, seed: int, bound_blocks: int, precisi
         "collection_s_per_iter": round(collect, 4),
         "learning_s_per_iter": round(learn, 4),
         "preset": preset.name,
+        "backend": backend,
+        "device": device,
+        "gpu": _device_name(device),
         "precision": "bf16" if getattr(alg, "use_mixed_precision", False) else "fp32",
         "threads": torch.get_num_threads(),
         "cpu_native_bf16": native_bf16(),
@@ -125,12 +138,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--precision", choices=PRECISIONS, default=None,
                    help="override the preset's precision (default: the preset's, 'auto')")
+    p.add_argument("--backend", choices=("mujoco", "warp"), default="mujoco", help="the physics engine")
+    p.add_argument("--device", choices=("cpu", "cuda"), default="cpu", help="where the warp backend and learner run")
     p.add_argument("--bound-blocks", type=int, default=2,
                    help="zero-action blocks of steps_per_env steps, before and after training each")
     a = p.parse_args(argv)
     if a.iterations < 1 or a.bound_blocks < 1:
         p.error("--iterations and --bound-blocks must be >= 1")
-    print(json.dumps(run(a.preset, a.iterations, a.seed, a.bound_blocks, a.precision)))
+    print(json.dumps(run(a.preset, a.iterations, a.seed, a.bound_blocks, a.precision, a.backend, a.device)))
     return 0
 
 
