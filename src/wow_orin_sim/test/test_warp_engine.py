@@ -69,3 +69,13 @@ def test_readouts_are_device_tensors_and_numpy(engine) -> None:
 def test_backend_and_device_are_checked(backend: str, device: str) -> None:
     with pytest.raises(ValueError, match="backend|device"):
         EngineConfig(backend=backend, device=device)
+
+
+def test_cuda_without_a_gpu_is_refused_in_one_line() -> None:
+    import warp as wp
+
+    wp.init()
+    if wp.is_cuda_available():
+        pytest.skip("this machine has a CUDA device")
+    with pytest.raises(ValueError, match="no CUDA device"):
+        make_engine(DESIGNS[:1], EngineConfig(backend="warp", device="cuda"))

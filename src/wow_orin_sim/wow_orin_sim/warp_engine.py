@@ -121,6 +121,9 @@ class WarpEngine(BatchedEngine):
         super().__init__(designs, dataclasses.replace(cfg, n_threads=1), seed=seed, robot=robot)
         wp.config.log_level = wp.LOG_WARNING  # not a line per kernel module loaded
         wp.init()
+        if cfg.device == "cuda" and not wp.is_cuda_available():
+            raise ValueError("device cuda: Warp finds no CUDA device (no GPU, or no NVIDIA driver for Warp's CUDA "
+                             "version: docs/gpu.md#installing-for-cuda); use device cpu")
         self.device = cfg.device
         self._wp_device = wp.get_device(cfg.device)
         m0 = self.models[0]
@@ -238,12 +241,17 @@ class WarpEngine(BatchedEngine):
         initial_warmstart of zeros does), then the K steps as a graph captured once (CUDA
         graph, or Warp's CPU replay of the recorded launches: no Python per kernel)."""
         self._v.warmstart.zero_()
+        cuda = self._wp_device.is_cuda
+        if cuda:  # torch's writes (targets, resets, model rows) before Warp's stream reads them
+            torch.cuda.current_stream().synchronize()
         with wp.ScopedDevice(self._wp_device):
             if self._graph is None:
                 with wp.ScopedCapture() as capture:
                     self._substeps()
                 self._graph = capture.graph
             wp.capture_launch(self._graph)
+            if cuda:  # and Warp's results before torch reads them
+                wp.synchronize_stream(self._wp_device.stream)
 
     def step(self, targets: np.ndarray | torch.Tensor) -> Readouts:
         """Advance every robot one control period with joint position targets (N, nu), a numpy
