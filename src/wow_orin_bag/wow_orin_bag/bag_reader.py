@@ -392,8 +392,8 @@ def _typed(meta: Path, info: dict[str, Any], key: str, kind: type | tuple[type, 
     value = info.get(key)
     if value is None:
         return None
-    if not isinstance(value, kind) or (item is not None and
-                                       not all(isinstance(v, item) for v in value)):
+    of_kind = isinstance(value, kind)  # not narrowing `value`: with `item` it is iterable
+    if not of_kind or (item is not None and not all(isinstance(v, item) for v in value)):
         want = kind.__name__ if isinstance(kind, type) else "/".join(k.__name__ for k in kind)
         if item is not None:
             want += f" of {item.__name__}"
@@ -509,9 +509,9 @@ class Bag:
         if self.metadata:  # QoS from metadata.yaml where the storage had none (sqlite v9)
             for entry in self.metadata.get("topics_with_message_count") or []:
                 tm = entry["topic_metadata"]  # a mapping with a name: load_metadata checked
-                t = topics.get(tm["name"])
-                if t is not None and not t.qos:
-                    t.qos = _qos_list(tm.get("offered_qos_profiles", []))
+                known = topics.get(tm["name"])
+                if known is not None and not known.qos:
+                    known.qos = _qos_list(tm.get("offered_qos_profiles", []))
         counted = [s for s in self._storages if sum(t.count for t in s.topics().values())]
         return BagInfo(
             path=self.path, storage_id=self.storage_id, files=self.files,

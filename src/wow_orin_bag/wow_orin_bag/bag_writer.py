@@ -17,7 +17,7 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import IO, Any, cast
 
 import yaml
 from mcap.writer import CompressionType, IndexType, Writer
@@ -89,7 +89,8 @@ class BagWriter:
         self.path.mkdir(parents=True)
         self.file_name = f"{self.path.name}_0.mcap"
         self._file = _DirectFile(self.path / self.file_name)
-        self._mcap = Writer(self._file, chunk_size=1 << 62, compression=COMPRESSIONS[compression],
+        # _DirectFile has the write/tell/flush that the Writer uses, not all of IO's methods.
+        self._mcap = Writer(cast(IO[bytes], self._file), chunk_size=1 << 62, compression=COMPRESSIONS[compression],
                             index_types=IndexType.ALL)
         self._mcap.start(profile="ros2", library=LIBRARY)
         self._compression = compression

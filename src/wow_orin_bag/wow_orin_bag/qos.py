@@ -7,6 +7,7 @@ what the original publishers offered, so a latched (transient-local) topic stays
 
 from __future__ import annotations
 
+from enum import Enum
 from typing import Any
 
 from rclpy.duration import Duration
@@ -41,7 +42,7 @@ def qos_to_dict(qos: QoSProfile) -> dict[str, Any]:
     }
 
 
-def _policy(enum: type, value: Any, default: Any) -> Any:
+def _policy(enum: type[Enum], value: Any, default: Any) -> Any:
     """A policy from a recorded name or number; anything else (from an untrusted bag) is the
     default, and is never formatted (a YAML alias bomb would expand)."""
     try:

@@ -52,12 +52,15 @@ class _DrainedHere(CallbackGroup):
         pass
 
 
+MessageClass = type  # a ROS message class; inside _Sub, `type` is the field (the type name)
+
+
 @dataclass
 class _Sub:
     topic: str
     type: str
     sub: Any
-    msg_type: type
+    msg_type: MessageClass
     publishers: int
     received: int = 0
     lost_events: int = 0
@@ -363,6 +366,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def work(_node: Node, _stop: threading.Event) -> None:
         log(f"recording to {out}/{bag.file_name}")
+        assert rec is not None  # run_node calls make_node before work
         rec.run(args.status_interval, args.discovery_interval, args.max_duration)
 
     try:

@@ -22,6 +22,7 @@ from typing import Any
 
 from rclpy.exceptions import InvalidTopicNameException
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.qos import QoSProfile
 from rclpy.validate_full_topic_name import validate_full_topic_name
 
@@ -132,7 +133,7 @@ class Player:
                 cls, remaps.get(name, name), publisher_qos(t.qos))
         if not self.publishers:
             raise BagError(f"{bag.path}: nothing to replay (no playable topics selected)")
-        self.clock_pub = None
+        self.clock_pub: Publisher | None = None
         if args.clock > 0:
             from rosgraph_msgs.msg import Clock
 
@@ -189,10 +190,10 @@ class Player:
                 raise item
             yield item
 
-    def _publish_clock(self, bag_ns: int) -> None:
+    def _publish_clock(self, clock_pub: Publisher, bag_ns: int) -> None:
         msg = self._clock_cls()
         msg.clock.sec, msg.clock.nanosec = divmod(bag_ns, 1_000_000_000)
-        self.clock_pub.publish(msg)
+        clock_pub.publish(msg)
 
     def play_once(self) -> None:
         rate = self.args.rate
@@ -209,14 +210,14 @@ class Player:
             while self.clock_pub is not None and next_clock <= due:
                 if not sleep_until(next_clock):
                     return
-                self._publish_clock(base + int((next_clock - t0) * rate * 1e9))
+                self._publish_clock(self.clock_pub, base + int((next_clock - t0) * rate * 1e9))
                 next_clock += clock_period
             if not sleep_until(due):
                 return
             pubs[m.topic].publish(m.data)
             self.published += 1
         if self.clock_pub is not None and not _stop.is_set():
-            self._publish_clock(base + int((time.monotonic() - t0) * rate * 1e9))
+            self._publish_clock(self.clock_pub, base + int((time.monotonic() - t0) * rate * 1e9))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -30,6 +30,7 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -118,7 +119,7 @@ def make_recorder(duration: float, speed: float, yaw_rate: float, profile: profi
             self.power: list[tuple[float, float]] = []
             self.estimate: dict[int, tuple[float, float]] = {}
             self.truth: dict[int, tuple[float, float]] = {}
-            self.cmd: list[tuple[float, float, float]] = []
+            self.cmd: list[tuple[float, float, float, float]] = []  # t, vx, wz, vy
             reliable = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
             self.pub = self.create_publisher(Twist, "/cmd_vel", 10)
             self.create_subscription(Clock, "/clock", self._on_clock, 10)
@@ -279,7 +280,7 @@ def drive(rec, a: argparse.Namespace, bundle, env: dict[str, str], stop_ev: thre
     if a.video:
         sim_args += ["-p", f"record_video:={Path(a.video).resolve()}"]
     # Own process group: a terminal's Ctrl-C reaches the demo only, which stops them in order.
-    popen = {"env": env, "stdout": subprocess.PIPE, "stderr": subprocess.STDOUT, "text": True,
+    popen: dict[str, Any] = {"env": env, "stdout": subprocess.PIPE, "stderr": subprocess.STDOUT, "text": True,
              "process_group": 0}
     pol = sim = None
     wall0 = time.monotonic()

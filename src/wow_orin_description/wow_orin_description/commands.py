@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from enum import Enum
 from typing import Final
 
 import numpy as np
@@ -40,12 +41,16 @@ class CommandError(ValueError):
     """A /joint_commands message that breaks the contract; the message says how."""
 
 
-class _Damping:
+class _Damping(Enum):
+    """A one-member enum, so that `cmd is DAMPING` narrows the parse result to JointTargets."""
+
+    DAMPING = "damping"
+
     def __repr__(self) -> str:
         return "DAMPING"
 
 
-DAMPING: Final = _Damping()
+DAMPING: Final = _Damping.DAMPING
 """The parse result of a damping request."""
 
 

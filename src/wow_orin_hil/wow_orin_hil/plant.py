@@ -115,6 +115,7 @@ class Plant:
         self.spec = spec
         self.table = table
         self.period = 1.0 / rate_hz
+        assert spec.a1 is not None, "a robot driven by A1 motors"
         self.gear = spec.a1.gear_ratio
         self.peak = spec.a1.peak_torque_nm
         cfg = EngineConfig(physics_dt=spec.timing.physics_dt_s, control_dt=self.period, n_threads=1)

@@ -145,6 +145,7 @@ class Run:
         # Out of the jig into the gantry while the policy ramps to its default pose, then
         # lowered: the robot stands where the pure-sim run starts.
         self.mark("active")
+        assert self.plant is not None  # started (_plant) before the nodes
         self.plant.gantry()
         t_ramp = self.sim_s() + POLICY_RAMP_S + 0.1
         self._wait(lambda: self.sim_s() >= t_ramp or rec.hw_mode != ACTIVE, "the policy's ramp",
@@ -156,6 +157,7 @@ class Run:
         return "", ""
 
     def sim_s(self) -> float:
+        assert self.plant is not None  # started (_plant) before the nodes
         return self.plant.sim_time
 
     def stand_and_walk(self, fault: FaultSpec | None) -> tuple[str, str, dict | None]:
@@ -185,6 +187,7 @@ class Run:
     def inject(self, fault: FaultSpec) -> dict[str, Any]:
         """Inject `fault`, wait for the first damping packet at a healthy motor, measure."""
         plant = self.plant
+        assert plant is not None  # started (_plant) before the nodes
         ref = plant.motors[REFERENCE_MOTOR]
         bus = next(b for b in plant.emulator.buses if b.config.name == REFERENCE_MOTOR.split("/")[0])
         n0, t0, sim0 = ref.commands, time.monotonic(), plant.sim_time
@@ -205,7 +208,7 @@ class Run:
             if fault.kind == "crc_burst" and ref.commands - n0 >= CRC_BURST_CYCLES:
                 plant.emulator.apply_control({"motors": {}})  # the burst ends
             time.sleep(0.002)
-        out = {"spec": fault.kind, "motor": fault.motor if fault.unit == "cycles" else None,
+        out: dict[str, Any] = {"spec": fault.kind, "motor": fault.motor if fault.unit == "cycles" else None,
                "unit": fault.unit, "bound": fault.bound(HW, self.bundle.control_dt, SENSOR_TIMEOUT_S)}
         if pkt is None:
             return {**out, "detected": False, "measured": None}
@@ -221,6 +224,7 @@ class Run:
         A1 packet carrying its target (the target read back through the true table at the
         latency joint): wall time, and plant time (the steps in between)."""
         rec, plant = self.rec, self.plant
+        assert plant is not None  # started (_plant) before the nodes
         pk = list(plant.packet_log)
         out: list[float] = []
         sim: list[float] = []
@@ -241,12 +245,14 @@ class Run:
 
     def ended_idle(self) -> bool:
         """After the shutdown every listening motor's last packet is idle."""
+        assert self.plant is not None  # started (_plant) before the nodes
         return all(m.last_command.get("mode") == MODE_IDLE for m in self.plant.motors.values()
                    if not m.faults.disconnected)
 
     def report(self, outcome: str, reason: str, fault: dict | None) -> dict[str, Any]:
         rec = self.rec
         spec = self.spec
+        assert self.plant is not None  # started (_plant) before the nodes
         walked_any = rec.t0 is not None and len(rec.odom) >= 2
         fig = metrics(rec, spec.masses.total(self.bundle.thigh, self.bundle.shin),
                       settle_s=min(1.5, 0.1 * self.a.duration)) if walked_any else {}

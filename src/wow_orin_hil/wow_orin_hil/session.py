@@ -98,7 +98,8 @@ class HilNode(Node):
         self.create_subscription(Imu, "/imu/data", self._on_imu, qos_profile_sensor_data)
         self.hw_services = {name: self.create_client(Trigger, f"/hw_node/{name}")
                             for name in ("activate", "calibrate")}
-        self._clock, self._odom, self._twist = Clock(), Odometry(), Twist()
+        # Not `_clock`: that is rclpy Node's own clock (get_clock, timers, parameter events).
+        self._clock_msg, self._odom, self._twist = Clock(), Odometry(), Twist()
         self._odom.header.frame_id, self._odom.child_frame_id = "odom", "base_link"
 
     def arm(self) -> None:
@@ -108,10 +109,10 @@ class HilNode(Node):
     def on_plant_step(self, r: Readouts) -> None:
         t = float(r.time[0])
         stamp = _stamp(t)
-        self._clock.clock = stamp
+        self._clock_msg.clock = stamp
         ns = stamp.sec * 1_000_000_000 + stamp.nanosec
         self.clock_wall[ns] = time.monotonic()
-        self.pub_clock.publish(self._clock)
+        self.pub_clock.publish(self._clock_msg)
         od = fill_odom(self._odom, r, stamp)
         p, q = od.pose.pose.position, od.pose.pose.orientation
         lv, an = od.twist.twist.linear, od.twist.twist.angular

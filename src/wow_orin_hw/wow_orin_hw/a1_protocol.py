@@ -362,7 +362,7 @@ class MotorFeedback(NamedTuple):
               tau: float = 0.0, dq: float = 0.0, q: float = 0.0, **raw: int | float) -> bytes:
         """Encode a reply from rotor-unit values (the emulator's side); extra raw fields
         may be given by name (e.g. acc_raw=12, gyro_x=100)."""
-        fields = dict.fromkeys(cls._fields, 0)
+        fields: dict[str, int | float] = dict.fromkeys(cls._fields, 0)
         fields.update(head0=0xFE, head1=0xEE, motor_id=motor_id, mode=mode,
                       temperature=max(-128, min(127, int(temperature))), error=error,
                       t_raw=_fix(tau, TAU_SCALE, -_I16 - 1, _I16),

@@ -52,6 +52,7 @@ class A1Driver:
 
     def __post_init__(self) -> None:
         spec = self.spec
+        assert spec.a1 is not None, "a robot driven by A1 motors"
         self.joint_names = spec.joint_names
         where: dict[str, tuple[int, BusConfig, int, int, float]] = {}
         for bi, bus in enumerate(self.busmap.buses):

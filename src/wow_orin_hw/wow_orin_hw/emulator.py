@@ -267,6 +267,7 @@ class Emulator:
                  control_file: str | None = None, frozen: bool = False,
                  motors: Mapping[str, EmulatedMotor] | None = None) -> None:
         spec = load_robot()
+        assert spec.a1 is not None, "a robot driven by A1 motors"
         self.busmap = busmap
         self.state_file = state_file
         self.control_file = control_file
@@ -394,6 +395,7 @@ class Emulator:
     def read_control(self) -> None:
         """Apply the control file if its seq changed; a file that cannot be used is
         reported once (until it changes into another error or a good file)."""
+        assert self.control_file is not None  # called only with a control file
         try:
             with open(self.control_file, "rb") as f:
                 text = f.read(MAX_CONTROL_BYTES + 1)
@@ -422,6 +424,7 @@ class Emulator:
         self.control_error = why
 
     def write_state(self) -> None:
+        assert self.state_file is not None  # called only with a state file
         tmp = f"{self.state_file}.tmp"
         try:
             Path(tmp).write_text(json.dumps(self.state()))

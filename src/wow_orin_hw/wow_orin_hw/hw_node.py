@@ -24,6 +24,7 @@ import threading
 import time
 import traceback
 from pathlib import Path
+from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
@@ -100,6 +101,7 @@ class HwNode(Node):
         self._init_command_state()
         self._init_measurements()
         self._init_ros_interfaces()
+        assert self.cpu_latency is not None  # _open_hardware opened it
         self.get_logger().info(
             f"hw_node: {len(busmap.buses)} buses from {busmap.source}, "
             f"{self.params.rate_hz:g} Hz, start mode {self.params.start_mode}, "
@@ -166,6 +168,12 @@ class HwNode(Node):
             raise
         return busmap
 
+    @property
+    def _live_driver(self) -> A1Driver:
+        """The driver, between _open_hardware and _close_hardware (when the node runs)."""
+        assert self.driver is not None, "the hardware is closed"
+        return self.driver
+
     def _init_command_state(self) -> None:
         """The targets (the default pose until the first /joint_commands) and the counts of
         rejected commands and damping requests."""
@@ -225,7 +233,8 @@ class HwNode(Node):
         override the node does not declare is refused), then checked as a whole by
         HwParams.check. Every run-time change is refused as read-only."""
         v = PARAMETERS.declare_all(self, defaults={"bus_config": _default_bus_config()})
-        params = HwParams(**{k: tuple(x) if isinstance(x, list) else x for k, x in v.items()}).check(self.spec)
+        values: dict[str, Any] = {k: tuple(x) if isinstance(x, list) else x for k, x in v.items()}
+        params = HwParams(**values).check(self.spec)
         PARAMETERS.attach(self)
         return params
 
@@ -274,12 +283,14 @@ class HwNode(Node):
             return False, "parameter calibration_file is empty"
         if not all(self.last_feedback_ok):
             return False, "not every motor replied in the last cycle"
-        q_out = [d.joint_to_output(self.driver.joint_state(i)[0], 0.0, 0.0, 0.0, 0.0)[0]
-                 for i, d in enumerate(self.driver.drives)]  # the motor output angles
-        offsets = compute_offsets(self.driver.drives, q_out, self.calibration_pose)
+        driver = self._live_driver
+        assert self.spec.a1 is not None, "a robot driven by A1 motors"
+        q_out = [d.joint_to_output(driver.joint_state(i)[0], 0.0, 0.0, 0.0, 0.0)[0]
+                 for i, d in enumerate(driver.drives)]  # the motor output angles
+        offsets = compute_offsets(driver.drives, q_out, self.calibration_pose)
         path = write_offsets(self.calibration_file, offsets, self.calibration_pose, self.names,
-                             wiring_hash(self.driver.busmap, self.spec), self.spec.a1.gear_ratio)
-        self.driver.set_offsets(offsets)
+                             wiring_hash(driver.busmap, self.spec), self.spec.a1.gear_ratio)
+        driver.set_offsets(offsets)
         self.steps.reset()  # every reading moves on purpose
         self.calibration.calibrated(path)
         return True, f"offsets written to {path}"
@@ -380,11 +391,12 @@ class HwNode(Node):
                 self._soft_start()
         scale = getattr(self, "_scale", [1.0] * n)
         zero = [0.0] * n
+        driver = self._live_driver
         if mode != Mode.ACTIVE:
-            r = self.driver.cycle(MODE_IDLE if mode == Mode.IDLE else MODE_FOC, zero, zero, zero,
+            r = driver.cycle(MODE_IDLE if mode == Mode.IDLE else MODE_FOC, zero, zero, zero,
                                   zero, zero if mode == Mode.IDLE else self.damping_kd)
         else:
-            r = self.driver.cycle(MODE_FOC, *self._active_command(scale))
+            r = driver.cycle(MODE_FOC, *self._active_command(scale))
         self._window(self.cycle_cpu, r.cpu_s)
         self._window(self.cycle_wall, r.wall_s)
         replied = [fb is not None for fb in r.feedback]
@@ -396,7 +408,7 @@ class HwNode(Node):
                 self.temperature[i] = float(fb.temperature)
                 self.merror[i] = fb.error
             health.append(MotorHealth(j.name, fb is not None, self.temperature[i], self.merror[i],
-                                      self.driver.stats(i).consecutive_failures,
+                                      driver.stats(i).consecutive_failures,
                                       position[i], j.lower, j.upper))
         limit = self.params.max_consecutive_failures
         self._measured = list(position)
@@ -442,9 +454,10 @@ class HwNode(Node):
 
     def _resolve_turns(self, position: list[float], replied: list[bool]) -> list[float]:
         """The rotor turns and the power-on check, once every motor replied (calibration.py)."""
-        offsets, resolved, line = self.calibration.resolve(self.driver.drives, position, replied)
+        driver = self._live_driver
+        offsets, resolved, line = self.calibration.resolve(driver.drives, position, replied)
         if offsets is not None:
-            self.driver.set_offsets(offsets)
+            driver.set_offsets(offsets)
             (self.get_logger().error if self.calibration.refusal else self.get_logger().info)(line)
         return resolved
 
@@ -500,7 +513,7 @@ class HwNode(Node):
         """A bus whose every motor failed with I/O errors (the device went away, not a
         silent motor) for max_consecutive_failures cycles: the node cannot go on."""
         limit = self.params.max_consecutive_failures
-        for w in self.driver.buses.workers:
+        for w in self._live_driver.buses.workers:
             stats = list(w.stats.values())
             if stats and all(st.last_outcome == IO_ERROR and st.consecutive_failures >= limit
                              for st in stats):

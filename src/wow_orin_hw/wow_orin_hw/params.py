@@ -60,6 +60,7 @@ def kd_raw(kd: float, joint: JointSpec, gear: float) -> int:
 
 
 _R = load_robot()
+assert _R.design_space is not None  # Wow Orin's table has a design space
 PARAMETERS = ParameterTable([
     Param("bus_config", "", str, "bus map YAML (empty: the one shipped with wow_orin_hw)"),
     Param("rate_hz", 200.0, float, "control loop rate on the steady clock, Hz", lo=0.0, lo_open=True,
@@ -172,6 +173,7 @@ class HwParams:
             raise ParameterError(f"parameter 'temperature_derate_c' must be at most temperature_limit_c "
                                  f"({self.temperature_limit_c:g}), got {short(self.temperature_derate_c)}")
         self._check_per_joint(spec)
+        assert spec.a1 is not None, "a robot driven by A1 motors"
         problem = power_on_pose_problem(spec.joints, self.power_on_pose, spec.a1.gear_ratio,
                                         self.power_on_tolerance_rad)
         if problem:
@@ -180,6 +182,7 @@ class HwParams:
 
     def _check_per_joint(self, spec: RobotSpec) -> None:
         """The 9-value parameters: one per joint, each within what that joint allows."""
+        assert spec.a1 is not None, "a robot driven by A1 motors"
         gear = spec.a1.gear_ratio
         for name in ("kp", "kd", "damping_kd", "calibration_pose", "tau_cap", "power_on_pose"):
             v = getattr(self, name)

@@ -25,6 +25,7 @@ import select
 import termios
 import time
 from abc import ABC, abstractmethod
+from typing import Any, TypeGuard
 
 from wow_orin_hw.a1_protocol import HEADER
 
@@ -95,7 +96,7 @@ class FdTransport(Transport):
     def fileno(self) -> int:
         return self._fd
 
-    def send(self, packet: bytes) -> None:
+    def send(self, packet: bytes | bytearray) -> None:
         view = memoryview(packet)
         try:
             while view:
@@ -265,7 +266,7 @@ def _batch_result(done: int, nread: int, err: int) -> tuple[int, int, str]:
     return done, nread, ""
 
 
-def can_exchange_buses(transports: list[Transport]) -> bool:
+def can_exchange_buses(transports: list[Transport]) -> TypeGuard[list[FdTransport]]:
     """Whether the C exchange is built and every transport is a tty (a file descriptor)."""
     return _c_exchange_buses is not None and all(isinstance(t, FdTransport) for t in transports)
 
@@ -294,7 +295,7 @@ class CanTransport(Transport):
     """A1 packets tunnelled over CAN / CAN-FD with python-can (see module docstring)."""
 
     def __init__(self, interface: str, channel: str, tx_id: int, rx_id: int,
-                 fd: bool = False, **bus_kwargs: object) -> None:
+                 fd: bool = False, **bus_kwargs: Any) -> None:
         import can
 
         self._can = can

@@ -32,6 +32,7 @@ import time
 import tty
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -205,21 +206,22 @@ def apply_control(emu: Vn100Emulator, raw: dict) -> None:
     if mode not in MODES:
         raise ValueError(f"mode {mode!r} is not one of {', '.join(MODES)}")
     state, noise = emu.state, emu.noise
-    for key, cls, cur in (("state", PhysicalState, state), ("noise", Noise, noise)):
+    for key, cls in (("state", PhysicalState), ("noise", Noise)):
         given = raw.get(key, {})
         names = {f.name for f in fields(cls)}
         if not isinstance(given, dict):
             raise ValueError(f"{key} must be a JSON object")
         if set(given) - names:
             raise ValueError(f"{key}: unknown fields {sorted(set(given) - names)}")
-        conv = {k: (tuple(float(x) for x in v) if isinstance(v, list) else (int(v) if k == "seed" else float(v)))
-                for k, v in given.items()}
+        conv: dict[str, Any] = {
+            k: (tuple(float(x) for x in v) if isinstance(v, list) else (int(v) if k == "seed" else float(v)))
+            for k, v in given.items()}
         if not all(np.isfinite(np.ravel(v)).all() for v in conv.values()):
             raise ValueError(f"{key}: values must be finite")
         if key == "state":
-            state = replace(cur, **conv)
+            state = replace(state, **conv)
         else:
-            noise = replace(cur, **conv)
+            noise = replace(noise, **conv)
     emu.mode, emu.state, emu.noise = mode, state, noise
 
 

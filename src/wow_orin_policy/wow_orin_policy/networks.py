@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import torch
 from torch import nn
@@ -51,6 +52,9 @@ class DeployableStudent(nn.Module):
     noise on measured joint velocities hides)."""
 
     __jit_unused_properties__ = ["layout"]  # still scriptable (serl_codesign's parity tests)
+    if TYPE_CHECKING:  # the buffers' types for the checker; TorchScript cannot read string annotations
+        hidden_state: torch.Tensor
+        obs_history: torch.Tensor
 
     def __init__(self, obs_dim: int, estimator_dims: list[int], rnn_hidden_dim: int, head_dims: list[int],
                  velocity_scale: float = 2.0, estimator_memory: bool = False, estimator_history: int = 1):

@@ -343,6 +343,7 @@ class PolicyNode(Node):
         stale = self._steady_stale()
         if stale:
             return stale
+        assert self.imu is not None  # heard: rx_imu is set with it
         o = self.imu.orientation
         gz = obs_lib.gravity_from_quat(np.array([[o.w, o.x, o.y, o.z]]))[0, 2]
         tilt = math.acos(float(np.clip(-gz, -1.0, 1.0)))
@@ -437,6 +438,7 @@ class PolicyNode(Node):
         if not self.hw_mode:
             self._unheard = True
             return False
+        assert self.js is not None  # the policy steps only once the joints are heard (_fault)
         q, _ = obs_lib.joint_arrays(self.names, list(self.js.name), self.js.position, self.js.velocity)
         if self.hw_mode != commands.RAMPING or self.hold_pose is None:
             self.hold_pose = q  # frozen while the hardware ramps its gains toward it
@@ -495,6 +497,7 @@ class PolicyNode(Node):
             self._diagnostics()
 
     def _start_ramp(self, now: float) -> None:
+        assert self.js is not None  # the ramp starts only once the joints are heard (_fault)
         q, _ = obs_lib.joint_arrays(self.names, list(self.js.name), self.js.position, self.js.velocity)
         self.ramp_from, self.ramp_t0 = q, now
         self._set_mode(Mode.RAMPING, "")

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import copy
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import cast
 
@@ -28,6 +29,7 @@ from wow_orin_sim.config import EngineConfig
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 CONTROL_SPEC = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
+RobotIds = np.ndarray | Sequence[int]  # robot indices, an array or a list (np.asarray takes both)
 
 
 @dataclass(frozen=True)
@@ -235,7 +237,7 @@ class BatchedEngine:
             self._emf_dof = (dof, np.array([j.back_emf_damping if on else 0.0 for j in self.spec.joints]))
         return self._emf_dof
 
-    def set_damping(self, ids: np.ndarray, enabled: bool) -> None:
+    def set_damping(self, ids: RobotIds, enabled: bool) -> None:
         """Put robots `ids` into (or out of) the damped safe state: the actuators' position
         gain is zeroed on those robots' models (velocity damping and torque limits stay), so
         the targets no longer matter; leaving it restores the design's (randomised) gains."""
@@ -322,7 +324,7 @@ class BatchedEngine:
         return np.asarray(np.isfinite(self._state).all(axis=1))
 
     # -- state ----------------------------------------------------------------------------
-    def reset(self, ids: np.ndarray | None = None, qpos: np.ndarray | None = None,
+    def reset(self, ids: RobotIds | None = None, qpos: np.ndarray | None = None,
               qvel: np.ndarray | None = None) -> None:
         """Robots `ids` back to their design's standing pose at rest (or the given state).
         Simulation time is kept: it never jumps back."""
@@ -356,13 +358,13 @@ class BatchedEngine:
         return self._state.copy()
 
     # -- actions and perturbations --------------------------------------------------------
-    def apply_force(self, ids: np.ndarray, force: np.ndarray, duration_s: float) -> None:
+    def apply_force(self, ids: RobotIds, force: np.ndarray, duration_s: float) -> None:
         """A force (world frame, N) on the pelvis of robots `ids` for `duration_s`."""
         ids = np.asarray(ids)
         self._force[ids] = np.asarray(force, dtype=np.float64).reshape(-1, 3)
         self._force_steps[ids] = max(1, round(duration_s / self.control_dt))
 
-    def kick(self, ids: np.ndarray, velocity_xy: np.ndarray) -> None:
+    def kick(self, ids: RobotIds, velocity_xy: np.ndarray) -> None:
         """A velocity kick: add `velocity_xy` (m/s, world) to the pelvis of robots `ids`."""
         ids = np.asarray(ids)
         self._state[ids, self._qvel0:self._qvel0 + 2] += np.asarray(velocity_xy).reshape(-1, 2)
