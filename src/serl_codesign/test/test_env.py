@@ -1,8 +1,13 @@
-"""The SERL environment: observation groups, fair rules, resets, rewards."""
+"""The SERL environment: rsl_rl's VecEnv contract, observation groups, fair rules, resets, rewards."""
+
+import inspect
+import typing
 
 import numpy as np
 import pytest
 import torch
+from rsl_rl.env import VecEnv
+from tensordict import TensorDict
 
 from serl_codesign.env import EnvConfig, SerlEnv
 from serl_codesign.tasks import make_task
@@ -13,6 +18,23 @@ from wow_orin_policy.observation import OBS_DIM
 def env():
     designs = np.array([[0.25, 0.30], [0.31, 0.36], [0.38, 0.22], [0.40, 0.40]])
     return SerlEnv(EnvConfig(num_envs=8, envs_per_individual=2, n_threads=1), make_task("locomotion"), designs)
+
+
+def test_the_env_is_rsl_rls_vecenv_fully_annotated(env):
+    assert isinstance(env, VecEnv)
+    for name in typing.get_type_hints(VecEnv):  # num_envs, num_actions, ..., cfg: each one set
+        assert hasattr(env, name), name
+    unannotated = [f"{name}({p})" for name, fn in inspect.getmembers(SerlEnv, inspect.isfunction)
+                   if fn.__qualname__.startswith("SerlEnv.")
+                   for p, par in inspect.signature(fn).parameters.items()
+                   if p != "self" and par.annotation is inspect.Parameter.empty]
+    unannotated += [f"{name} -> ?" for name, fn in inspect.getmembers(SerlEnv, inspect.isfunction)
+                    if fn.__qualname__.startswith("SerlEnv.")
+                    and inspect.signature(fn).return_annotation is inspect.Signature.empty]
+    assert not unannotated, unannotated
+    hints = typing.get_type_hints(SerlEnv.step)
+    assert hints["actions"] is torch.Tensor
+    assert hints["return"] == tuple[TensorDict, torch.Tensor, torch.Tensor, dict[str, typing.Any]]
 
 
 def test_observation_groups(env):

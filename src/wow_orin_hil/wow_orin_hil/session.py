@@ -65,6 +65,8 @@ class HilNode(Node):
     It follows hardware_mode and hw_node's diagnostics and keeps the policy's commands
     for the latency figure."""
 
+    plant: Plant  # set where the node owns its plant (hil_plant's make_node); `wow-orin-hil` keeps its own
+
     def __init__(self, duration: float, speed: float, yaw_rate: float) -> None:
         super().__init__("wow_orin_hil")
         self.duration, self.speed, self.yaw_rate = duration, speed, yaw_rate
@@ -295,7 +297,7 @@ def percentiles_ms(xs: list[float]) -> dict[str, float | None]:
         return {"p50": None, "p99": None, "max": None, "samples": 0}
     s = sorted(xs)
 
-    def q(f: float) -> float:
+    def quantile_ms(f: float) -> float:
         return round(1e3 * s[min(len(s) - 1, math.ceil(f * len(s)) - 1)], 3)
 
-    return {"p50": q(0.5), "p99": q(0.99), "max": round(1e3 * s[-1], 3), "samples": len(s)}
+    return {"p50": quantile_ms(0.5), "p99": quantile_ms(0.99), "max": round(1e3 * s[-1], 3), "samples": len(s)}

@@ -144,17 +144,17 @@ class ImuNode(Node):
     def _read_parameters(self) -> ImuParams:
         d = ImuParams()
 
-        def p(name: str) -> Any:
+        def declared(name: str) -> Any:
             default = getattr(d, name)
             kind = list if isinstance(default, tuple) else type(default)
             v = declare(self, name, list(default) if kind is list else default, kind,
                         "see the wow_orin_hw README")
             return tuple(v) if kind is list else v
 
-        return ImuParams(port=p("port"), baud=p("baud"), rate_hz=p("rate_hz"),
-                         configure=p("configure"), mounting_rpy=p("mounting_rpy"),
-                         latency_s=p("latency_s"), stale_timeout_s=p("stale_timeout_s"),
-                         diagnostics_rate_hz=p("diagnostics_rate_hz")).check()
+        return ImuParams(port=declared("port"), baud=declared("baud"), rate_hz=declared("rate_hz"),
+                         configure=declared("configure"), mounting_rpy=declared("mounting_rpy"),
+                         latency_s=declared("latency_s"), stale_timeout_s=declared("stale_timeout_s"),
+                         diagnostics_rate_hz=declared("diagnostics_rate_hz")).check()
 
     def _open(self, fatal: bool = False) -> bool:
         try:
