@@ -289,7 +289,7 @@ def test_parameter_yamls_match_sim_node():
     assert set(hw) <= {p.name for p in HW}  # hw_node refuses an undeclared override
     imu = yaml.safe_load((PKG / "config" / "hw.yaml").read_text())["imu_node"]["ros__parameters"]
     imu_src = (ROOT / "src/wow_orin_hw/wow_orin_hw/imu_node.py").read_text()
-    assert "port" in imu and set(imu) <= set(re.findall(r'p\("(\w+)"\)', imu_src)), set(imu)
+    assert "port" in imu and set(imu) <= set(re.findall(r'declared\("(\w+)"\)', imu_src)), set(imu)
 
 
 def test_message_factories_are_distinct():
