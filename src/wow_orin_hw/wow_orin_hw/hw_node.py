@@ -394,7 +394,7 @@ class HwNode(Node):
         driver = self._live_driver
         if mode != Mode.ACTIVE:
             r = driver.cycle(MODE_IDLE if mode == Mode.IDLE else MODE_FOC, zero, zero, zero,
-                                  zero, zero if mode == Mode.IDLE else self.damping_kd)
+                             zero, zero if mode == Mode.IDLE else self.damping_kd)
         else:
             r = driver.cycle(MODE_FOC, *self._active_command(scale))
         self._window(self.cycle_cpu, r.cpu_s)
