@@ -1,6 +1,7 @@
 """House rules of the code under src/, checked on the source: history stays in git (no issue
 numbers or dates of changes in comments and docstrings), a module's underscore names are its
-own (no other module imports or reaches into them), and modules and functions stay short."""
+own (no other module imports or reaches into them), modules and functions stay short, and the
+type checker skips nothing."""
 
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ HISTORY = re.compile(r"\bissues? #?\d+|#\d{1,4}\b|\b20\d\d-[01]\d-[0-3]\d\b"
                      r"|\b(until|since|before|as of|from) (19|20)\d\d\b", re.IGNORECASE)
 MAX_MODULE_LINES = 600
 MAX_FUNCTION_LINES = 80
+TYPE_IGNORE = re.compile(r"type:\s*ignore(\[[a-z-]+(, *[a-z-]+)*\])?")
 
 
 def _sources(tests: bool) -> list[Path]:
@@ -121,3 +123,17 @@ def test_modules_and_functions_stay_short() -> None:
                     long_functions.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.name} ({n} lines)")
     assert not long_modules, f"split these modules (> {MAX_MODULE_LINES} lines): {long_modules}"
     assert not long_functions, f"split these functions (> {MAX_FUNCTION_LINES} lines): {long_functions}"
+
+
+def test_the_type_checker_skips_no_module_and_no_error_kind() -> None:
+    """mypy.ini checks every module (no ignore_errors section, untyped bodies too), and each
+    `# type: ignore` in src/ names the one error it silences (mypy reports it once unused)."""
+    ini = (ROOT / "mypy.ini").read_text()
+    assert "ignore_errors" not in ini and "check_untyped_defs = True" in ini and "warn_unused_ignores = True" in ini
+    bare = []
+    for path in _sources(tests=False):
+        for tok in tokenize.generate_tokens(io.StringIO(path.read_text()).readline):
+            if tok.type == tokenize.COMMENT:
+                bare += [f"{path.relative_to(ROOT)}:{tok.start[0]}" for m in TYPE_IGNORE.finditer(tok.string)
+                         if not m.group(1)]
+    assert not bare, f"name the error code, e.g. # type: ignore[arg-type]: {bare}"

@@ -362,7 +362,7 @@ def fixed_robot_from_dict(raw: dict, geometry: Any, timing: Timing,
         nominal_thigh=float(raw["design"]["thigh_m"]), nominal_shin=float(raw["design"]["shin_m"]),
         design_space=None,
         sensors=Sensors(imu_site=s["imu_site"], imu_offset=tuple(float(x) for x in s["imu_offset"]),  # type: ignore[arg-type]
-                        foot_sites=tuple(s["foot_sites"])),  # type: ignore[arg-type]
+                        foot_sites=tuple(s["foot_sites"])),
         timing=timing, raw=raw, name=name, pose_rule=pose_rule,
     )
 
@@ -404,7 +404,7 @@ def robot_from_dict(raw: dict) -> RobotSpec:
         sensors=Sensors(
             imu_site=raw["sensors"]["imu_site"],
             imu_offset=tuple(float(x) for x in raw["sensors"]["imu_offset"]),  # type: ignore[arg-type]
-            foot_sites=tuple(raw["sensors"]["foot_sites"]),  # type: ignore[arg-type]
+            foot_sites=tuple(raw["sensors"]["foot_sites"]),
             gyro_range_rad_s=float(raw["sensors"]["gyro_range_rad_s"]),
             accel_range_mps2=float(raw["sensors"]["accel_range_mps2"]),
         ),

@@ -242,7 +242,7 @@ class MotorCommand(NamedTuple):
         return body + crc32_core(body, _CMD_CRC_WORDS).to_bytes(4, "little")
 
     @classmethod
-    def unpack(cls, data: bytes | bytearray | memoryview) -> MotorCommand:  # type: ignore[override]
+    def unpack(cls, data: bytes | bytearray | memoryview) -> MotorCommand:
         """Decode a command (what the emulator, i.e. the motor side, does)."""
         fields = _check(data, COMMAND_SIZE, _CMD_CRC_WORDS)
         (_, _, mid, _, mode, _, _, _, _, t, w, pos, kp, kw, _, _, _) = _CMD.unpack_from(fields)

@@ -14,6 +14,7 @@ import math
 import re
 import reprlib
 from collections.abc import Callable
+from typing import NoReturn
 
 _short = reprlib.Repr()
 _short.maxstring = _short.maxother = 40
@@ -36,7 +37,7 @@ class ArgumentParser(argparse.ArgumentParser):
     """argparse whose refusals are one line, `prog: error: ... (see prog --help)`, exit 2
     (the stock parser prints its whole usage block first). Subcommands inherit it."""
 
-    def error(self, message: str) -> None:  # type: ignore[override]
+    def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 

@@ -117,7 +117,7 @@ class BatchedEngine:
         self.designs = np.full((n, 2), np.nan)
         self.default_pose = np.zeros((n, nu))
         self._home_qpos: np.ndarray | None = None
-        self.models: list[mujoco.MjModel] = [None] * n  # type: ignore[list-item]
+        self.models: list[mujoco.MjModel] = [None] * n
         # Domain-randomisation parameters (privileged information for the teacher).
         self.friction = np.ones(n)
         self.added_mass = np.zeros(n)
