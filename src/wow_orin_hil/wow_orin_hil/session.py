@@ -65,6 +65,8 @@ class HilNode(Node):
     It follows hardware_mode and hw_node's diagnostics and keeps the policy's commands
     for the latency figure."""
 
+    plant: Plant  # set where the node owns its plant (hil_plant's make_node); `wow-orin-hil` keeps its own
+
     def __init__(self, duration: float, speed: float, yaw_rate: float) -> None:
         super().__init__("wow_orin_hil")
         self.duration, self.speed, self.yaw_rate = duration, speed, yaw_rate
@@ -98,7 +100,8 @@ class HilNode(Node):
         self.create_subscription(Imu, "/imu/data", self._on_imu, qos_profile_sensor_data)
         self.hw_services = {name: self.create_client(Trigger, f"/hw_node/{name}")
                             for name in ("activate", "calibrate")}
-        self._clock, self._odom, self._twist = Clock(), Odometry(), Twist()
+        # Not `_clock`: that is rclpy Node's own clock (get_clock, timers, parameter events).
+        self._clock_msg, self._odom, self._twist = Clock(), Odometry(), Twist()
         self._odom.header.frame_id, self._odom.child_frame_id = "odom", "base_link"
 
     def arm(self) -> None:
@@ -108,10 +111,10 @@ class HilNode(Node):
     def on_plant_step(self, r: Readouts) -> None:
         t = float(r.time[0])
         stamp = _stamp(t)
-        self._clock.clock = stamp
+        self._clock_msg.clock = stamp
         ns = stamp.sec * 1_000_000_000 + stamp.nanosec
         self.clock_wall[ns] = time.monotonic()
-        self.pub_clock.publish(self._clock)
+        self.pub_clock.publish(self._clock_msg)
         od = fill_odom(self._odom, r, stamp)
         p, q = od.pose.pose.position, od.pose.pose.orientation
         lv, an = od.twist.twist.linear, od.twist.twist.angular
@@ -294,7 +297,7 @@ def percentiles_ms(xs: list[float]) -> dict[str, float | None]:
         return {"p50": None, "p99": None, "max": None, "samples": 0}
     s = sorted(xs)
 
-    def q(f: float) -> float:
+    def quantile_ms(f: float) -> float:
         return round(1e3 * s[min(len(s) - 1, math.ceil(f * len(s)) - 1)], 3)
 
-    return {"p50": q(0.5), "p99": q(0.99), "max": round(1e3 * s[-1], 3), "samples": len(s)}
+    return {"p50": quantile_ms(0.5), "p99": quantile_ms(0.99), "max": round(1e3 * s[-1], 3), "samples": len(s)}

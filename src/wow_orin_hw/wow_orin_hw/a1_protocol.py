@@ -242,7 +242,7 @@ class MotorCommand(NamedTuple):
         return body + crc32_core(body, _CMD_CRC_WORDS).to_bytes(4, "little")
 
     @classmethod
-    def unpack(cls, data: bytes | bytearray | memoryview) -> MotorCommand:  # type: ignore[override]
+    def unpack(cls, data: bytes | bytearray | memoryview) -> MotorCommand:
         """Decode a command (what the emulator, i.e. the motor side, does)."""
         fields = _check(data, COMMAND_SIZE, _CMD_CRC_WORDS)
         (_, _, mid, _, mode, _, _, _, _, t, w, pos, kp, kw, _, _, _) = _CMD.unpack_from(fields)
@@ -362,7 +362,7 @@ class MotorFeedback(NamedTuple):
               tau: float = 0.0, dq: float = 0.0, q: float = 0.0, **raw: int | float) -> bytes:
         """Encode a reply from rotor-unit values (the emulator's side); extra raw fields
         may be given by name (e.g. acc_raw=12, gyro_x=100)."""
-        fields = dict.fromkeys(cls._fields, 0)
+        fields: dict[str, int | float] = dict.fromkeys(cls._fields, 0)
         fields.update(head0=0xFE, head1=0xEE, motor_id=motor_id, mode=mode,
                       temperature=max(-128, min(127, int(temperature))), error=error,
                       t_raw=_fix(tau, TAU_SCALE, -_I16 - 1, _I16),
