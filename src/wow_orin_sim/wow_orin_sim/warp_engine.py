@@ -27,7 +27,7 @@ import warp as wp
 
 from wow_orin_description.robot import RobotSpec
 from wow_orin_sim.config import EngineConfig
-from wow_orin_sim.engine import BatchedEngine, Readouts
+from wow_orin_sim.engine import BatchedEngine, Readouts, RobotIds
 
 # Model fields that differ per robot: between designs (geometry, mass, inertia and what is
 # derived from them) and under randomisation or a motor law (friction, gains, limits, damping).
@@ -188,7 +188,7 @@ class WarpEngine(BatchedEngine):
         return out
 
     # -- state ------------------------------------------------------------------------------
-    def reset(self, ids: np.ndarray | None = None, qpos: np.ndarray | None = None,
+    def reset(self, ids: RobotIds | None = None, qpos: np.ndarray | None = None,
               qvel: np.ndarray | None = None) -> None:
         """As BatchedEngine.reset (the sensors of the reset state from C MuJoCo and the
         robots' own models), then the reset rows onto the device."""
@@ -222,7 +222,7 @@ class WarpEngine(BatchedEngine):
         """(N,) MuJoCo Warp's overflow bits of each world since its data was made (0: none)."""
         return self._v.overflow.cpu().numpy()
 
-    def kick(self, ids: np.ndarray, velocity_xy: np.ndarray) -> None:
+    def kick(self, ids: RobotIds, velocity_xy: np.ndarray) -> None:
         ids = np.asarray(ids)
         rows = torch.as_tensor(ids, device=self._tdev)
         self._v.qvel[rows, 0:2] += self._to_device(np.asarray(velocity_xy).reshape(-1, 2))
