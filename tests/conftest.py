@@ -66,8 +66,8 @@ def warp_kernels() -> float:
     first time on a machine, seconds once the cache holds them)."""
     import numpy as np
 
+    from wow_orin_sim.backends import make_engine
     from wow_orin_sim.config import EngineConfig
-    from wow_orin_sim.engine import make_engine
 
     t0 = time.time()
     engine = make_engine(np.array([[0.33, 0.34]]), EngineConfig(backend="warp", device="cpu"))

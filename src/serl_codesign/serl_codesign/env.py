@@ -33,8 +33,9 @@ from serl_codesign.tasks.observations import (
 from serl_codesign.tasks.terminations import TerminationInputs, any_terminated, compute_terminations
 from wow_orin_description import load_robot, registry
 from wow_orin_policy import observation as obs_lib
+from wow_orin_sim.backends import make_engine
 from wow_orin_sim.config import EngineConfig, PushConfig, RandomizationConfig, check_backend
-from wow_orin_sim.engine import BatchedEngine, Readouts, make_engine
+from wow_orin_sim.engine import BatchedEngine, Readouts
 
 __all__ = ["PRIVILEGED_VEL_DIM", "VELOCITY_SCALE", "EnvConfig", "SerlEnv"]
 

@@ -8,8 +8,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from wow_orin_sim.backends import make_engine
 from wow_orin_sim.config import EngineConfig, RandomizationConfig
-from wow_orin_sim.engine import make_engine
 
 DESIGNS = np.array([[0.20, 0.20], [0.20, 0.40], [0.40, 0.20], [0.40, 0.40]])
 

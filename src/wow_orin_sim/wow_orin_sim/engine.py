@@ -448,15 +448,3 @@ class BatchedEngine:
         """Stop the rollout thread pool."""
         if hasattr(self._pool, "close"):
             self._pool.close()
-
-
-def make_engine(designs: np.ndarray, config: EngineConfig | None = None, seed: int = 0,
-                robot: RobotSpec | None = None) -> BatchedEngine:
-    """The engine of `config.backend`: this module's (C MuJoCo) or MuJoCo Warp's (warp_engine,
-    imported only when asked for: the mujoco backend needs no Warp)."""
-    cfg = config or EngineConfig()
-    if cfg.backend == "warp":
-        from wow_orin_sim.warp_engine import WarpEngine
-
-        return WarpEngine(designs, cfg, seed=seed, robot=robot)
-    return BatchedEngine(designs, cfg, seed=seed, robot=robot)
