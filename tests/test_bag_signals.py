@@ -68,7 +68,8 @@ def test_replay_signal_at_any_moment_exits_cleanly(ros_env, tmp_path, moment, si
     try:
         if moment == "start-up":
             signals_held(play.p.pid)
-        elif moment == "shortly after":
+        elif moment == "shortly after":  # a second past the held signals (the interpreter's own
+            signals_held(play.p.pid)        # start-up, before them, takes a second under load)
             time.sleep(1.0)
         else:
             play.wait_text("playing", timeout=60)

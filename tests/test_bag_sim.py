@@ -52,8 +52,10 @@ def test_bag_from_sim_node_matches_what_sim_published(ros_env, monkeypatch, tmp_
         while not all(heard.values()) and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
         assert all(heard.values()), f"client heard nothing:\n{sim.text()}"
-        t_end = time.monotonic() + 2.0  # ~400 messages per sensor topic
-        while time.monotonic() < t_end:
+        # 300 messages per sensor topic: 1.5 s at the sim's 200 Hz, longer when a loaded
+        # machine slows the sim's real-time factor
+        t_end = time.monotonic() + 60.0
+        while min(len(v) for v in heard.values()) < 300 and time.monotonic() < t_end:
             executor.spin_once(timeout_sec=0.01)
         node.destroy_node()
     finally:
