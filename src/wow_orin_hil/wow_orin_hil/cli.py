@@ -1,6 +1,6 @@
 """`wow-orin-hil`: the real nodes walk a MuJoCo plant through emulated devices.
 
-    wow-orin-hil --duration 20 --json [--plant-table FILE] [--fault FAULT] [--calibrate]
+    wow-orin-hil --duration 20 --json [--profile full] [--plant-table FILE] [--fault FAULT] [--calibrate]
     wow-orin-hil --write-plant-table FILE
 
 Calibration is done once, as on the bench: the plant holds the calibration pose with the
@@ -35,6 +35,11 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--duration", type=number(float, 0, 600, lo_open=True), default=20.0,
                     help="seconds of the cmd_vel profile, sim time (default 20)")
     ap.add_argument("--json", action="store_true", help="the report as JSON on the last line")
+    ap.add_argument("--profile", choices=("short", "full"), default="short",
+                    help="the demo's cmd_vel profile (wow-orin-demo --profile): short over --duration "
+                         "with --speed and --yaw-rate; full: stand, a push standing, forward, turn in "
+                         "place, sideways, backward, stand 60 s (91 s; --duration, --speed and "
+                         "--yaw-rate not used); the report's `phases` has each phase's figures")
     ap.add_argument("--plant-table", help="the plant's wiring table (default: the true one)")
     ap.add_argument("--write-plant-table", metavar="FILE", help="write the true table and exit")
     ap.add_argument("--fault", help="inject mid-stride: no_reply[:BUS/ID], crc_burst[:BUS/ID], "
@@ -55,6 +60,10 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--logdir", help="the nodes' logs (default: a new temporary directory)")
     ap.add_argument("--domain-id", type=number(int, 0, 232), help="ROS_DOMAIN_ID")
     a = ap.parse_args(argv)
+    if a.profile == "full":
+        from wow_orin_bringup.profiles import full
+
+        a.duration = full().total_s
     if a.fault:
         from wow_orin_hil.faults import FaultSpec
 
@@ -71,6 +80,8 @@ def bundle_key(bundle: Any, a: argparse.Namespace) -> str:
         p = Path(bundle.path) / f
         if p.exists():
             h.update(p.read_bytes())
+    if a.profile == "full":
+        return f"{h.hexdigest()[:16]}|full"
     return f"{h.hexdigest()[:16]}|{a.duration:g}|{a.speed:g}|{a.yaw_rate:g}"
 
 
@@ -89,14 +100,16 @@ def sim_figures(a: argparse.Namespace, bundle: Any, env: dict[str, str], logdir:
     if key in known:
         return {**known[key], "cached": True}
     cmd = [executable("wow_orin_bringup", "wow-orin-demo"), "--duration", str(a.duration),
-           "--speed", str(a.speed), "--yaw-rate", str(a.yaw_rate), "--bundle", str(bundle.path),
-           "--json", "--plot", str(logdir / "sim_velocity.png"),
+           "--speed", str(a.speed), "--yaw-rate", str(a.yaw_rate), "--profile", a.profile,
+           "--bundle", str(bundle.path), "--json", "--plot", str(logdir / "sim_velocity.png"),
            "--domain-id", env["ROS_DOMAIN_ID"]]
     p = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
     lines = p.stdout.strip().splitlines()
     if p.returncode or not lines:
         return {"error": f"wow-orin-demo exited {p.returncode}: {p.stderr.strip()[-300:]}"}
     fig = {k: json.loads(lines[-1])[k] for k in SIM_KEYS}
+    if a.profile == "full":
+        fig["phases"] = json.loads(lines[-1])["phases"]
     known[key] = fig
     cache.parent.mkdir(parents=True, exist_ok=True)
     cache.write_text(json.dumps(known, indent=1))
@@ -117,14 +130,15 @@ def main(argv: list[str] | None = None) -> int:
             print(f"wow-orin-hil: error: {e}", file=sys.stderr)
             return 2
         return 0
-    from wow_orin_bringup.demo import find_bundle, ros_env
+    from wow_orin_bringup.demo import DemoError, check_commands, find_bundle, ros_env
     from wow_orin_hil.driver import run_hil
     from wow_orin_policy.bundle import BundleError, load_bundle
 
     try:
         bundle = load_bundle(find_bundle(a.bundle))
+        check_commands(a, bundle)  # the demo's rule: every command inside the trained ranges
         table = load_table(a.plant_table, spec)
-    except (BundleError, ConfigError, OSError) as e:
+    except (BundleError, ConfigError, DemoError, OSError) as e:
         print(f"wow-orin-hil: error: {e}", file=sys.stderr)
         return 2
     env = ros_env(a.domain_id)

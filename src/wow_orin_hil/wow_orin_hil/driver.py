@@ -9,6 +9,8 @@ import threading
 from pathlib import Path
 from typing import Any
 
+from wow_orin_bringup import profiles
+from wow_orin_bringup.profiles import Profile
 from wow_orin_description.robot import RobotSpec
 from wow_orin_hil.plant_table import TRUE_TABLE, PlantTable, load_table
 from wow_orin_hil.run import Run
@@ -16,6 +18,11 @@ from wow_orin_hil.session import HilNode, SessionError, state_dir, temp_dir
 from wow_orin_runtime.lifecycle import run_node
 
 GIL_SWITCH_S = 2e-4
+
+
+def hil_profile(a: argparse.Namespace) -> Profile:
+    """The demo's profile (`--profile`): short over --duration, or full (its own length)."""
+    return profiles.full() if a.profile == "full" else profiles.short(a.duration, a.speed, a.yaw_rate)
 
 
 def calibration_path(a: argparse.Namespace) -> Path:
@@ -36,7 +43,7 @@ def run_hil(a: argparse.Namespace, spec: RobotSpec, bundle: Any, table: PlantTab
     holder: dict[str, Any] = {}
 
     def make_node():
-        holder["rec"] = HilNode(a.duration, a.speed, a.yaw_rate)
+        holder["rec"] = HilNode(hil_profile(a), bundle.control_dt)
         return holder["rec"]
 
     def work(rec: Any, stop: threading.Event) -> None:

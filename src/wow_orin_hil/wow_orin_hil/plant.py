@@ -43,6 +43,7 @@ from wow_orin_hw.units import KD_FACTOR, KP_FACTOR
 from wow_orin_hw.vn100_emulator import Noise, PhysicalState, Vn100Emulator
 from wow_orin_sim.config import EngineConfig
 from wow_orin_sim.engine import BatchedEngine, Readouts, quat_to_mat
+from wow_orin_sim.node_parameters import PARAMETERS as SIM_PARAMETERS
 
 TWO_PI = 2.0 * math.pi
 # VN-100 class noise on the emulated IMU (per sample) and a fixed bias per run.
@@ -50,10 +51,12 @@ IMU_NOISE = {"gyro_std": 0.003, "accel_std": 0.03, "attitude_std": 0.003}
 IMU_BIAS_GYRO = 0.002  # rad/s, per axis at most
 IMU_BIAS_ACCEL = 0.03  # m/s², per axis at most
 LATENCY_JOINT = "left_hip_pitch"  # whose packets time the commands (it moves every step)
+LATENCY_TOL_RAD = 0.02  # rotor rad: a packet carries a command whose target it is within this
 ON_TIME_FACTOR = 1.5  # a bus cycle completed within 1.5 periods of the last is on time
 GATE_POLL_S = 0.0005
 MIN_STEP_S = 0.0005
-GATE_MAX_S = 0.3  # the longest the gate holds the clock (a commander that died: time goes on)
+GATE_MAX_S = 0.75  # the longest the gate holds the clock (a commander that died: time goes on),
+# inside the HIL's hw watchdog (1.0 s) and longer than the 0.51 s starvations seen at load 9-14
 
 
 def law_at_joint(cmd: MotorCommand | None, m: WiredMotor, gear: float, encoder_turns: int,
@@ -92,6 +95,8 @@ class CycleStats:
     starts: deque = field(default_factory=lambda: deque(maxlen=200_000))
     sim: deque = field(default_factory=lambda: deque(maxlen=200_000))  # plant time after each
     step_s: deque = field(default_factory=lambda: deque(maxlen=200_000))
+    holds_s: deque = field(default_factory=lambda: deque(maxlen=200_000))  # wall s of each gate hold
+    gate_fail_opens: int = 0  # holds that ran out GATE_MAX_S: plant time went on without the commander
 
     def sim_at(self, wall: float) -> float:
         """Plant time at steady-clock time `wall` (after the last step begun by then)."""
@@ -142,10 +147,12 @@ class Plant:
         self._sim_time = float(self.engine.read().time[0])
         self._last_step_wall: float | None = None
         self._gated_since = 0.0
+        self._failed_open = False
         self._t_complete: float | None = None
         self.stats = CycleStats()
         self.latency_joint = self.index[LATENCY_JOINT]
         self.packet_log: deque = deque(maxlen=200_000)  # (steady s, rotor target) of that joint
+        self._latency_q = math.nan  # its newest packet's rotor target
         self.on_step: list[Callable[[Readouts], None]] = []
         self.gate: Callable[[float], bool] | None = None  # False: hold the clock (see below)
         rng = np.random.default_rng([seed, 7])
@@ -179,6 +186,7 @@ class Plant:
         j = self._slot[id(motor)]
         if j == self.latency_joint:
             self.packet_log.append((now, cmd.q))
+            self._latency_q = cmd.q
         with self._cond:
             self.commands[j] = cmd
             self._seen[j] = True
@@ -209,16 +217,36 @@ class Plant:
         """Out of the gantry: from the next step the robot stands on its own."""
         self.stage = "free"
 
+    def _held_by_gate(self) -> bool:
+        """True while the gate holds the clock (for at most GATE_MAX_S of wall time, then
+        open until the gate passes again: a commander that died does not stop time). When a hold ends, the bus cycle in
+        progress is dropped: the next step runs under packets sent after the commander's
+        answer, so that answer acts from the plant time it was computed at."""
+        if self.gate is None or self.gate(self._sim_time):
+            self._failed_open = False
+            if self._gated_since:
+                self.stats.holds_s.append(time.monotonic() - self._gated_since)
+                self._gated_since = 0.0
+                with self._cond:
+                    self._seen = [False] * len(self._seen)
+                    self._t_complete = None
+            return False
+        if self._failed_open:  # open until the commander is heard again
+            return False
+        now = time.monotonic()
+        self._gated_since = self._gated_since or now
+        if now - self._gated_since < GATE_MAX_S:
+            self._stop.wait(GATE_POLL_S)
+            self._last_step_wall = None  # the pause is no time for the robot
+            return True
+        self.stats.gate_fail_opens += 1
+        self._gated_since, self._failed_open = 0.0, True
+        return False
+
     def _run(self) -> None:
         while not self._stop.is_set():
-            if self.gate is not None and not self.gate(self._sim_time):
-                now = time.monotonic()
-                self._gated_since = self._gated_since or now
-                if now - self._gated_since < GATE_MAX_S:  # else fail open: time never stops
-                    self._stop.wait(GATE_POLL_S)  # the commander is behind: time waits for it
-                    self._last_step_wall = None  # the pause is no time for the robot
-                    continue
-            self._gated_since = 0.0
+            if self._held_by_gate():
+                continue
             with self._cond:
                 if not self._cycle_complete():
                     self._cond.wait(0.05)
@@ -271,6 +299,17 @@ class Plant:
         for cb in self.on_step:
             cb(r)
         return r
+
+    def push(self) -> None:
+        """sim_node's ~/push with its default force and duration, on the pelvis from the next
+        step (call it from the plant's thread: an `on_step` callback)."""
+        self.engine.apply_force([0], np.array(SIM_PARAMETERS["push_force"].default),
+                                SIM_PARAMETERS["push_duration"].default)
+
+    def carries(self, q: float) -> bool:
+        """The latency joint's newest packet carries joint target `q` (read back through
+        the true table)."""
+        return abs(self._latency_q - self.rotor_target(self.latency_joint, q)) < LATENCY_TOL_RAD
 
     def rotor_target(self, joint: int, q: float) -> float:
         """The encoder angle at which joint `joint` is at `q` (true table, this power-up)."""

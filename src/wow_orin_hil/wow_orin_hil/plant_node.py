@@ -34,7 +34,7 @@ def make_node():
     from wow_orin_hw.calibration import default_power_on_pose
     from wow_orin_policy.bundle import load_bundle
 
-    node = HilNode(0.0, 0.0, 0.0)  # no profile: /cmd_vel zero until a user drives it
+    node = HilNode(None)  # no profile: /cmd_vel zero until a user drives it
     bundle = declare(node, "bundle", "", str, "design bundle (default bundles/wow_orin_serl)")
     table = declare(node, "plant_table", "", str, "wiring table (default: the true one)")
     out = declare(node, "bus_config_out", "/tmp/wow_orin_hil_bus.yaml", str, "bus map for hw_node")

@@ -15,11 +15,10 @@ from wow_orin_bringup.demo import executable, metrics
 from wow_orin_description import load_robot
 from wow_orin_description.commands import ACTIVE
 from wow_orin_hil.faults import CRC_BURST_CYCLES, REFERENCE_MOTOR, FaultSpec, first_damping_packet
-from wow_orin_hil.plant import Plant
+from wow_orin_hil.plant import LATENCY_TOL_RAD, Plant
 from wow_orin_hil.plant_table import PlantTable
 from wow_orin_hil.session import (
     BAG_TOPICS,
-    LATENCY_TOL_RAD,
     Nodes,
     SessionError,
     call,
@@ -58,6 +57,7 @@ class Run:
         self.rng = np.random.default_rng(a.seed)
         self.table = table.with_turns(self.rng)
         self.plant: Plant | None = None
+        self.plant_seed: int | None = None  # IMU noise and bias of the run's plant
         self.t_start = time.monotonic()
         self.phases: dict[str, float] = {}  # wall s since the start at each stage
 
@@ -65,11 +65,13 @@ class Run:
         self.phases[stage] = round(time.monotonic() - self.t_start, 2)
 
     def _plant(self, pose: list[float]) -> Plant:
-        seed = int(self.rng.integers(0, 2**31))
+        seed = self.plant_seed = int(self.rng.integers(0, 2**31))
         self.plant = Plant(self.spec, self.table, (self.bundle.thigh, self.bundle.shin), pose,
                            rate_hz=HW["rate_hz"], seed=seed)
         self.plant.on_step.append(self.rec.on_plant_step)
         self.plant.gate = self.rec.policy_gate
+        self.rec.packet_carries = self.plant.carries
+        self.rec.push = self.plant.push
         return self.plant.start()
 
     def _wait(self, cond, what: str, timeout: float) -> None:
@@ -255,11 +257,17 @@ class Run:
             "outcome": outcome, "reason": reason,
             "distance_m": fig.get("distance_m", 0.0), "falls": fig.get("falls", 0),
             "tracking_error_mps": fig.get("tracking_error_mps"),
+            "profile": self.a.profile, "phases": fig.get("phases"), "pushes_s": fig.get("pushes_s", []),
             "command_latency_ms": latency, "command_latency_sim_ms": latency_sim,
             "cycles_on_time_fraction": round(self.plant.stats.on_time_fraction(self.plant.period), 4),
+            "clock_holds": {"count": len(self.plant.stats.holds_s),
+                            "wall_ms": percentiles_ms(list(self.plant.stats.holds_s)),
+                            "fail_opens": self.plant.stats.gate_fail_opens,
+                            "target_timeouts": rec.target_timeouts},
             "watchdog_trips": rec.watchdog_trips,
             "fault": fault,
             "powerup_turns": {m.joint: m.powerup_turns for m in self.table.motors},
+            "plant_seed": self.plant_seed,
             "plant_cycles": self.plant.cycles,
             "plant_step_ms_mean": round(1e3 * float(np.mean(self.plant.stats.step_s)), 3),
             "sim_time_s": round(self.sim_s(), 3),

@@ -18,6 +18,7 @@ import tempfile
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -32,17 +33,20 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from wow_orin_bringup.demo import executable, profile
-from wow_orin_description.commands import HARDWARE_MODE_TOPIC
+from wow_orin_bringup.demo import executable
+from wow_orin_bringup.profiles import Profile
+from wow_orin_description.commands import ACTIVE, HARDWARE_MODE_TOPIC
 from wow_orin_hil.plant import LATENCY_JOINT, Plant
 from wow_orin_hw.config import load_bus_map
 from wow_orin_sim.engine import Readouts
 from wow_orin_sim.sim_node import fill_odom
 
 HIL_REPLY_TIMEOUT_S = 0.02
-MAX_POLICY_LAG_S = 0.025  # one policy period and one hardware period
-MAX_IMU_LAG_S = 0.025
-LATENCY_TOL_RAD = 0.02  # rotor rad: the packet carries that command's target
+MAX_IMU_LAG_S = 0.0125  # two and a half hardware periods of plant time
+# How long (wall) a tick's command may take from this node to the motors before the clock
+# goes on without it (a target hw_node clamps or blends never reads back): at load 9 on the
+# 2 cores hw_node sent a command 10 ms (median), 28 ms (p90), 113 ms (p99) after this node heard it.
+TARGET_WAIT_S = 0.1
 HW_CONTROLLER = "wow_orin_hw: controller"
 BAG_TOPICS = ("/joint_states", "/imu/data", "/joint_commands", "/cmd_vel", "/odom",
               "/odom/estimate", "/diagnostics", "/hardware_mode", "/clock")
@@ -59,15 +63,22 @@ def _stamp(sim_t: float) -> Time:
 
 class HilNode(Node):
     """This process's node. The plant's thread (`on_plant_step`, after every step) publishes
-    /clock, ground-truth /odom and the demo's /cmd_vel profile on sim time, and records
-    the ground truth `wow_orin_bringup.demo.metrics` reads (fields as the demo's recorder)
-    without a subscription of its own: the emulators' threads share this process's GIL.
+    /clock, ground-truth /odom and the demo's /cmd_vel profile on sim time (pushing the
+    robot at the profile's push times), and records the ground truth
+    `wow_orin_bringup.demo.metrics` reads (fields and `profile` as the demo's recorder, so
+    the report has its phases) without a subscription of its own: the emulators' threads
+    share this process's GIL.
     It follows hardware_mode and hw_node's diagnostics and keeps the policy's commands
     for the latency figure."""
 
-    def __init__(self, duration: float, speed: float, yaw_rate: float) -> None:
+    def __init__(self, profile: Profile | None, control_dt: float = 0.02) -> None:
         super().__init__("wow_orin_hil")
-        self.duration, self.speed, self.yaw_rate = duration, speed, yaw_rate
+        self.profile = profile  # the demo's cmd_vel profile (None: /cmd_vel stays zero)
+        self.pushes_due = list(profile.push_times()) if profile else []
+        self.pushes_done: list[float] = []
+        self.push: Callable[[], None] | None = None  # the plant's push, as sim_node's ~/push
+        # The policy's period in ns (its timer's, rounded up): its ticks come this far apart.
+        self.control_dt_ns = round(control_dt * 1e9)
         self.lock = threading.Lock()
         self.armed = False
         self.t0: float | None = None
@@ -83,9 +94,15 @@ class HilNode(Node):
         self.clock_wall: dict[int, float] = {}  # sim ns of a /clock -> wall s it was published
         self.watchdog_trips = 0
         self.last_command_s = -math.inf  # stamp of the newest /joint_commands, sim s
+        self.last_command_ns = -(2**62)  # ... in ns, as the /clock it was computed at
         self.gating = False  # hold the plant's clock while the policy lags (`policy_gate`)
         self.last_imu_s = -math.inf  # stamp of the newest /imu/data, sim s
         self.imu_gating = True  # ... and while /imu/data lags (lifted by the imu_silent fault)
+        # ... and, while active, until the motors carry the newest command: the latency
+        # joint's target and when it was heard (`packet_carries` is the plant's read-back).
+        self.awaiting: tuple[float, float] | None = None
+        self.packet_carries: Callable[[float], bool] | None = None
+        self.target_timeouts = 0  # commands the clock went on without (TARGET_WAIT_S)
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -116,18 +133,24 @@ class HilNode(Node):
         p, q = od.pose.pose.position, od.pose.pose.orientation
         lv, an = od.twist.twist.linear, od.twist.twist.angular
         self.pub_odom.publish(od)
-        vx = wz = 0.0
-        if self.armed:
+        vx = vy = wz = 0.0
+        push = False
+        if self.armed and self.profile is not None:
             with self.lock:
                 if self.t0 is None:
                     self.t0 = t
                 self.sim_t = t - self.t0
-                vx, wz = profile(self.sim_t, self.duration, self.speed, self.yaw_rate)
+                vx, vy, wz = self.profile.command(self.sim_t)
                 gz = -(1 - 2 * (q.x * q.x + q.y * q.y))
-                self.cmd.append((self.sim_t, vx, wz))
+                self.cmd.append((self.sim_t, vx, wz, vy))
                 self.odom.append((self.sim_t, p.x, p.y, p.z, gz, lv.x, lv.y, an.z))
                 self.power.append((self.sim_t, float(abs(r.joint_power[0]).sum())))
-        self._twist.linear.x, self._twist.angular.z = vx, wz
+                push = bool(self.pushes_due) and self.sim_t >= self.pushes_due[0]
+                if push:
+                    self.pushes_done.append(self.pushes_due.pop(0))
+        if push and self.push is not None:
+            self.push()
+        self._twist.linear.x, self._twist.linear.y, self._twist.angular.z = vx, vy, wz
         self.pub_cmd.publish(self._twist)
 
     def _on_mode(self, m: String) -> None:
@@ -143,23 +166,48 @@ class HilNode(Node):
                 self.hw_reason = reason
 
     def policy_gate(self, sim_t: float) -> bool:
-        """The plant may advance: no policy yet, or its newest command and the newest
-        /imu/data are recent in plant time (a starved policy or imu_node process pauses the
-        plant instead of the robot falling)."""
+        """The plant may advance from `sim_t`: no policy yet, or the policy's next tick is
+        still ahead (plant time at its newest command's stamp + one policy period) and the
+        newest /imu/data is recent. At a tick the clock waits for that tick's command, as
+        the sim's lockstep does: a starved policy or imu_node process pauses plant time
+        instead of acting late in it (the plant bounds the wait in wall time)."""
         if not self.gating:
             return True
-        return (sim_t - self.last_command_s <= MAX_POLICY_LAG_S
-                and (not self.imu_gating or sim_t - self.last_imu_s <= MAX_IMU_LAG_S))
+        # The policy's timer keeps its phase, and a command is stamped at or after the tick
+        # it answers: the next tick is at or before newest stamp + period, in whole ns as
+        # /clock carries them (a hold before the tick would wait for a command never sent).
+        tick_due = round(sim_t * 1e9) - self.last_command_ns >= self.control_dt_ns
+        if tick_due or (self.imu_gating and sim_t - self.last_imu_s > MAX_IMU_LAG_S):
+            return False
+        return not self._target_in_flight()
+
+    def _target_in_flight(self) -> bool:
+        """The newest command has not reached the motors yet (hw_node active), for at most
+        TARGET_WAIT_S: the plant's next step runs under it, as the sim's lockstep does."""
+        pending = self.awaiting
+        if pending is None or self.packet_carries is None or self.hw_mode != ACTIVE:
+            return False
+        q, heard = pending
+        if self.packet_carries(q):
+            self.awaiting = None
+            return False
+        if time.monotonic() - heard > TARGET_WAIT_S:
+            self.awaiting = None
+            self.target_timeouts += 1
+            return False
+        return True
 
     def _on_imu(self, m: Imu) -> None:
         self.last_imu_s = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
 
     def _on_command(self, m: JointState) -> None:
         self.last_command_s = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
-        if len(m.position) and self.armed and LATENCY_JOINT in m.name:
-            ns = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
-            self.commands.append((ns, time.monotonic(),
-                                  m.position[list(m.name).index(LATENCY_JOINT)]))
+        self.last_command_ns = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+        if len(m.position) and LATENCY_JOINT in m.name:
+            q = m.position[list(m.name).index(LATENCY_JOINT)]
+            self.awaiting = (q, time.monotonic())
+            if self.armed:
+                self.commands.append((self.last_command_ns, time.monotonic(), q))
 
 
 def call(rec: Any, service: str, stop: threading.Event, timeout: float = 30.0) -> tuple[bool, str]:
