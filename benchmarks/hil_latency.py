@@ -2,8 +2,9 @@
 
 Command latency: from the plant's /clock tick at which policy_node computed a command (the
 command's stamp) to the first A1 packet at the emulated motor that carries its target (wall
-time; the policy's timer, DDS twice, hw_node's next bus cycle and the bus). On-time
-fraction: bus cycles completed within 1.5 hardware periods (7.5 ms) of the previous one.
+time; the policy's timer, DDS twice, hw_node's next bus cycle and the bus), and in plant
+time (the clock waits for it at each tick: `clock_holds`). On-time fraction: plant steps
+within 1.5 hardware periods (7.5 ms) of wall time of the previous one.
 
     python benchmarks/hil_latency.py --json [--duration 10]
 """
@@ -34,6 +35,7 @@ def main() -> int:
         return 1
     r = json.loads(lines[-1])
     out = {"outcome": r["outcome"], "command_latency_ms": r["command_latency_ms"],
+           "command_latency_sim_ms": r["command_latency_sim_ms"], "clock_holds": r["clock_holds"],
            "cycles_on_time_fraction": r["cycles_on_time_fraction"],
            "plant_step_ms_mean": r["plant_step_ms_mean"], "watchdog_trips": r["watchdog_trips"],
            "sim_time_s": r["sim_time_s"], "load_average_1min": os.getloadavg()[0],

@@ -46,6 +46,8 @@ def verdict(r: dict) -> dict:
             "sim_tracking_error_mps": sim.get("tracking_error_mps"),
             "distance_ok": ok_d, "tracking_ok": ok_t,
             "command_latency_ms": r.get("command_latency_ms"),
+            "command_latency_sim_ms": r.get("command_latency_sim_ms"),
+            "clock_holds": r.get("clock_holds"),
             "cycles_on_time_fraction": r.get("cycles_on_time_fraction"),
             "watchdog_trips": r.get("watchdog_trips"), "wall_s": r.get("wall_s")}
 

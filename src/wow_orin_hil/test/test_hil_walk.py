@@ -21,6 +21,14 @@ def test_bench_calibrates_then_walks_with_new_turns(bench) -> None:
     assert any(t != 0 for t in r["powerup_turns"].values())
     assert r["command_latency_ms"]["samples"] > 50
     assert r["ended_idle"] and r["tracebacks"] == []
+    # The demo's phases, from the plant's ground truth.
+    assert [p["phase"] for p in r["phases"]] == ["stand", "forward", "turn", "stand_end"]
+    assert sum(p["falls"] for p in r["phases"]) == 0
+    # The clock waits at a policy tick for that tick's command to reach the motors: most
+    # commands act from the plant time they were computed at, less than one hardware
+    # period (5 ms) later (a gate that only bounded the lag gave exactly 5 ms at the median).
+    assert r["clock_holds"]["count"] > 0
+    assert r["command_latency_sim_ms"]["p50"] < 5.0 - 1e-6
 
 
 def test_a_bag_of_the_run_holds_the_robot_topics(bench) -> None:

@@ -10,13 +10,14 @@ IMU site's motion with noise and bias.
 
 Pacing: the plant steps when every listening motor has received a command since the last
 step (one completed bus cycle), by the wall time between that cycle's end and the last
-one's, but at most one hardware period: a slow machine slows the plant's clock instead of breaking the loop, and
-hw_node's catch-up cycles after a late one see the motion real motors would show (its
-position-step detector compares steps with steady-clock time). A `gate` (the HIL sets
-one: the newest policy command and IMU sample no older than a policy period and a hardware
-period of plant time) also holds the clock while the commander is starved, as a loaded
-machine does to any process. The emulators answer at once from the
-latest plant state; they never wait for a step.
+one's, but at most one hardware period: a slow machine slows the plant's clock instead of
+breaking the loop, and hw_node's catch-up cycles after a late one see the motion real
+motors would show (its position-step detector compares steps with steady-clock time). A
+`gate` (the HIL's: at each policy tick, until that tick's command reached the motors, and
+while the newest IMU sample is old) holds the clock, for at most GATE_MAX_S of wall time:
+a starved process pauses plant time instead of acting late in it. After a hold the next
+step waits for a whole fresh bus cycle. The emulators answer at once from the latest plant
+state; they never wait for a step.
 
 Holding: at power-up the robot is in the jig (`stage` "jig": the whole state is put back at
 `hold_pose` after every step, so time advances and the motors read that pose); `gantry()`

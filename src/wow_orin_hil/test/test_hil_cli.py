@@ -1,0 +1,32 @@
+"""`wow-orin-hil --profile`: the demo's profile table, its length and its own pure-sim cache
+entry (no nodes)."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+from wow_orin_hil.cli import bundle_key, parse
+from wow_orin_hil.driver import hil_profile
+
+from wow_orin_bringup import profiles
+
+
+def test_the_full_profile_is_the_demos_and_sets_the_duration() -> None:
+    a = parse(["--profile", "full", "--duration", "5"])
+    assert a.duration == profiles.full().total_s
+    p = hil_profile(a)
+    assert p == profiles.full()
+    assert [ph.name for ph in p.phases][-1] == "stand_60s" and p.push_times()
+
+
+def test_the_default_stays_the_short_profile_over_duration() -> None:
+    a = parse(["--duration", "8", "--speed", "0.3"])
+    assert a.profile == "short"
+    assert hil_profile(a) == profiles.short(8.0, 0.3, 0.3)
+
+
+def test_each_profile_has_its_own_pure_sim_figures(tmp_path) -> None:
+    bundle = SimpleNamespace(path=tmp_path)
+    (tmp_path / "design.json").write_text("{}")
+    short, full = parse(["--duration", "91"]), parse(["--profile", "full"])
+    assert bundle_key(bundle, short) != bundle_key(bundle, full)
