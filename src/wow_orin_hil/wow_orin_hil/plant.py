@@ -54,7 +54,7 @@ IMU_BIAS_ACCEL = 0.03  # m/s², per axis at most
 LATENCY_JOINT = "left_hip_pitch"  # whose packets time the commands (it moves every step)
 LATENCY_TOL_RAD = 0.02  # rotor rad: a packet carries a command whose target it is within this
 ON_TIME_FACTOR = 1.5  # a bus cycle completed within 1.5 periods of the last is on time
-GATE_POLL_S = 0.0005
+GATE_POLL_S = 0.005  # a held clock looks again at least this often (else when woken)
 MIN_STEP_S = 0.0005
 GATE_MAX_S = 0.75  # the longest the gate holds the clock (a commander that died: time goes on),
 # inside the HIL's hw watchdog (1.0 s) and longer than the 0.51 s starvations seen at load 9-14
@@ -156,6 +156,7 @@ class Plant:
         self._latency_q = math.nan  # its newest packet's rotor target
         self.on_step: list[Callable[[Readouts], None]] = []
         self.gate: Callable[[float], bool] | None = None  # False: hold the clock (see below)
+        self.wake = threading.Event()  # set when what the gate waits for may have come
         rng = np.random.default_rng([seed, 7])
         noise = Noise(**IMU_NOISE, seed=seed,
                       gyro_bias=tuple(rng.uniform(-IMU_BIAS_GYRO, IMU_BIAS_GYRO, 3)),
@@ -188,6 +189,7 @@ class Plant:
         if j == self.latency_joint:
             self.packet_log.append((now, cmd.q))
             self._latency_q = cmd.q
+            self.wake.set()
         with self._cond:
             self.commands[j] = cmd
             self._seen[j] = True
@@ -223,6 +225,7 @@ class Plant:
         open until the gate passes again: a commander that died does not stop time). When a hold ends, the bus cycle in
         progress is dropped: the next step runs under packets sent after the commander's
         answer, so that answer acts from the plant time it was computed at."""
+        self.wake.clear()  # before the check: a wake-up after it is never lost
         if self.gate is None or self.gate(self._sim_time):
             self._failed_open = False
             if self._gated_since:
@@ -237,7 +240,7 @@ class Plant:
         now = time.monotonic()
         self._gated_since = self._gated_since or now
         if now - self._gated_since < GATE_MAX_S:
-            self._stop.wait(GATE_POLL_S)
+            self.wake.wait(GATE_POLL_S)  # woken by what the gate waits for, not a busy poll
             self._last_step_wall = None  # the pause is no time for the robot
             return True
         self.stats.gate_fail_opens += 1

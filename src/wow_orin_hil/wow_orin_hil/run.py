@@ -72,6 +72,7 @@ class Run:
         self.plant.gate = self.rec.policy_gate
         self.rec.packet_carries = self.plant.carries
         self.rec.push = self.plant.push
+        self.rec.wake = self.plant.wake
         return self.plant.start()
 
     def _wait(self, cond, what: str, timeout: float) -> None:
@@ -241,6 +242,12 @@ class Run:
                     break
         return percentiles_ms(out), percentiles_ms(sim)
 
+    def command_gap_ms(self) -> float | None:
+        """The longest wall time between two policy commands heard in the walk (hw_node's
+        watchdog counts the same gap on its side)."""
+        rx = [w for _ns, w, _q in list(self.rec.commands)]
+        return round(1e3 * float(np.max(np.diff(rx))), 3) if len(rx) > 1 else None
+
     def ended_idle(self) -> bool:
         """After the shutdown every listening motor's last packet is idle."""
         return all(m.last_command.get("mode") == MODE_IDLE for m in self.plant.motors.values()
@@ -263,7 +270,9 @@ class Run:
             "clock_holds": {"count": len(self.plant.stats.holds_s),
                             "wall_ms": percentiles_ms(list(self.plant.stats.holds_s)),
                             "fail_opens": self.plant.stats.gate_fail_opens,
-                            "target_timeouts": rec.target_timeouts},
+                            "target_timeouts": rec.target_timeouts,
+                            "between_ticks_opens": rec.between_ticks_opens,
+                            "command_gap_wall_ms_max": self.command_gap_ms()},
             "watchdog_trips": rec.watchdog_trips,
             "fault": fault,
             "powerup_turns": {m.joint: m.powerup_turns for m in self.table.motors},

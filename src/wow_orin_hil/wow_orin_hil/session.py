@@ -47,6 +47,10 @@ MAX_IMU_LAG_S = 0.0125  # two and a half hardware periods of plant time
 # goes on without it (a target hw_node clamps or blends never reads back): at load 9 on the
 # 2 cores hw_node sent a command 10 ms (median), 28 ms (p90), 113 ms (p99) after this node heard it.
 TARGET_WAIT_S = 0.1
+# Between ticks the clock waits for the IMU only this long after the newest command was
+# heard (the read-back's TARGET_WAIT_S is shorter): the policy's next tick needs the clock
+# to move, and hw_node's steady-clock watchdog (1.0 s) counts meanwhile.
+BETWEEN_TICKS_MAX_S = 0.25
 HW_CONTROLLER = "wow_orin_hw: controller"
 BAG_TOPICS = ("/joint_states", "/imu/data", "/joint_commands", "/cmd_vel", "/odom",
               "/odom/estimate", "/diagnostics", "/hardware_mode", "/clock")
@@ -103,6 +107,10 @@ class HilNode(Node):
         self.awaiting: tuple[float, float] | None = None
         self.packet_carries: Callable[[float], bool] | None = None
         self.target_timeouts = 0  # commands the clock went on without (TARGET_WAIT_S)
+        self.heard_wall = -math.inf  # steady s the newest command was heard
+        self.between_ticks_opens = 0  # tick intervals the clock went on without a fresh IMU sample
+        self.between_open = False
+        self.wake = threading.Event()  # the plant's (`Plant.wake`): set on what the gate waits for
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -177,9 +185,15 @@ class HilNode(Node):
         # it answers: the next tick is at or before newest stamp + period, in whole ns as
         # /clock carries them (a hold before the tick would wait for a command never sent).
         tick_due = round(sim_t * 1e9) - self.last_command_ns >= self.control_dt_ns
-        if tick_due or (self.imu_gating and sim_t - self.last_imu_s > MAX_IMU_LAG_S):
+        if tick_due:
             return False
-        return not self._target_in_flight()
+        imu_lags = self.imu_gating and sim_t - self.last_imu_s > MAX_IMU_LAG_S
+        if imu_lags and time.monotonic() - self.heard_wall > BETWEEN_TICKS_MAX_S:
+            if not self.between_open:
+                self.between_ticks_opens += 1  # once: open until the next command
+                self.between_open = True
+            return True
+        return not imu_lags and not self._target_in_flight()
 
     def _target_in_flight(self) -> bool:
         """The newest command has not reached the motors yet (hw_node active), for at most
@@ -199,15 +213,18 @@ class HilNode(Node):
 
     def _on_imu(self, m: Imu) -> None:
         self.last_imu_s = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+        self.wake.set()
 
     def _on_command(self, m: JointState) -> None:
+        self.heard_wall, self.between_open = time.monotonic(), False
         self.last_command_s = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
         self.last_command_ns = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
         if len(m.position) and LATENCY_JOINT in m.name:
             q = m.position[list(m.name).index(LATENCY_JOINT)]
-            self.awaiting = (q, time.monotonic())
+            self.awaiting = (q, self.heard_wall)
             if self.armed:
                 self.commands.append((self.last_command_ns, time.monotonic(), q))
+        self.wake.set()
 
 
 def call(rec: Any, service: str, stop: threading.Event, timeout: float = 30.0) -> tuple[bool, str]:
