@@ -147,6 +147,7 @@ class Plant:
         self.cycles = 0
         self._sim_time = float(self.engine.read().time[0])
         self._last_step_wall: float | None = None
+        self._last_packet_wall: float | None = None
         self._gated_since = 0.0
         self._failed_open = False
         self._t_complete: float | None = None
@@ -193,6 +194,7 @@ class Plant:
         with self._cond:
             self.commands[j] = cmd
             self._seen[j] = True
+            self._last_packet_wall = now
             if self._t_complete is None and self._cycle_complete():
                 self._t_complete = now  # the bus cycle's end, by the packet that ended it
                 self._cond.notify()
@@ -222,9 +224,10 @@ class Plant:
 
     def _held_by_gate(self) -> bool:
         """True while the gate holds the clock (for at most GATE_MAX_S of wall time, then
-        open until the gate passes again: a commander that died does not stop time). When a hold ends, the bus cycle in
-        progress is dropped: the next step runs under packets sent after the commander's
-        answer, so that answer acts from the plant time it was computed at."""
+        open until the gate passes again: a commander that died does not stop time). When a
+        hold ends, the bus cycle in progress is dropped: the next step runs under packets
+        sent after the commander's answer, so that answer acts from the plant time it was
+        computed at."""
         self.wake.clear()  # before the check: a wake-up after it is never lost
         if self.gate is None or self.gate(self._sim_time):
             self._failed_open = False
@@ -234,6 +237,11 @@ class Plant:
                 with self._cond:
                     self._seen = [False] * len(self._seen)
                     self._t_complete = None
+                    # The next step lasts from the bus cycle hw_node ran last (its reading of
+                    # the held state), not a full period: after a hold its next cycle may be
+                    # a catch-up one, 1 ms after the last, and a 5 ms step read in 1 ms
+                    # tripped its position-step detector.
+                    self._last_step_wall = self._last_packet_wall
             return False
         if self._failed_open:  # open until the commander is heard again
             return False
@@ -241,7 +249,7 @@ class Plant:
         self._gated_since = self._gated_since or now
         if now - self._gated_since < GATE_MAX_S:
             self.wake.wait(GATE_POLL_S)  # woken by what the gate waits for, not a busy poll
-            self._last_step_wall = None  # the pause is no time for the robot
+            self._last_step_wall = None  # the pause is no time for the robot (see above)
             return True
         self.stats.gate_fail_opens += 1
         self._gated_since, self._failed_open = 0.0, True
