@@ -75,12 +75,32 @@ def law_at_joint(cmd: MotorCommand | None, m: WiredMotor, gear: float, encoder_t
 
 
 class PlantMotor(EmulatedMotor):
-    """An emulated A1 whose rotor is a joint of the plant: no rotor model of its own."""
+    """An emulated A1 whose rotor is a joint of the plant: no rotor model of its own. A
+    step's motion is spread over its own length of wall time after the step (`motion`):
+    a reading soon after a step sees only the motion that time allows, as a real motor's
+    would (hw_node's position-step detector compares readings with steady-clock time, and
+    a 5 ms step read 1.1 ms after the last reading tripped it)."""
 
     plant: Plant | None = None
+    motion: tuple[float, float, float, float] | None = None  # rotor from, to, wall s at the step, span s
 
-    def advance(self, now: float) -> None:  # the plant sets q_r, dq_r after each step
-        return
+    def advance(self, now: float) -> None:
+        m = self.motion
+        if m is None:
+            return
+        q0, q1, t0, span = m
+        f = 1.0 if span <= 0.0 else min(1.0, max(0.0, (now - t0) / span))
+        self.q_r = q0 + f * (q1 - q0)
+
+    def moved(self, q_r: float, dq_r: float, span: float) -> None:
+        """The plant stepped `span` s: the rotor goes from where it reads now to `q_r`."""
+        now = time.monotonic()
+        if self.motion is None:
+            self.motion = (q_r, q_r, now, 0.0)
+        else:
+            self.advance(now)
+            self.motion = (self.q_r, q_r, now, span)
+        self.dq_r = dq_r
 
     def handle(self, cmd: MotorCommand, now: float) -> bytes | None:
         reply = super().handle(cmd, now)
@@ -305,8 +325,8 @@ class Plant:
             e.reset([0], qpos=self.hold_qpos[None])  # never happens at these gains; never NaN out
             r = e.read()
         self.cycles += 1
+        self._publish_state(r, float(r.time[0]) - self._sim_time)
         self._sim_time = float(r.time[0])
-        self._publish_state(r)
         self.stats.step_s.append(time.perf_counter() - w0)
         for cb in self.on_step:
             cb(r)
@@ -329,13 +349,13 @@ class Plant:
         return (self.gear * (e.direction * e.ratio * q + e.mount_offset_rad)
                 + TWO_PI * int(e.powerup_turns or 0))
 
-    def _publish_state(self, r: Readouts) -> None:
-        """Each motor's rotor from its joint (true table), the IMU's physical state."""
+    def _publish_state(self, r: Readouts, span: float = 0.0) -> None:
+        """Each motor's rotor from its joint (true table), spread over the step's `span`
+        (`PlantMotor.moved`), the IMU's physical state."""
         g = self.gear
         for e, q, qd in zip(self.entries, r.joint_pos[0], r.joint_vel[0], strict=True):
-            pm = self.motors[e.key]
-            pm.q_r = g * (e.direction * e.ratio * float(q) + e.mount_offset_rad)
-            pm.dq_r = g * e.direction * e.ratio * float(qd)
+            self.motors[e.key].moved(g * (e.direction * e.ratio * float(q) + e.mount_offset_rad),
+                                     g * e.direction * e.ratio * float(qd), span)
         rot = quat_to_mat(r.imu_quat)[0]
         self.imu.state = PhysicalState(
             orientation_wxyz=tuple(float(x) for x in r.imu_quat[0]),
