@@ -54,7 +54,7 @@ IMU_BIAS_ACCEL = 0.03  # m/s², per axis at most
 LATENCY_JOINT = "left_hip_pitch"  # whose packets time the commands (it moves every step)
 LATENCY_TOL_RAD = 0.02  # rotor rad: a packet carries a command whose target it is within this
 ON_TIME_FACTOR = 1.5  # a bus cycle completed within 1.5 periods of the last is on time
-GATE_POLL_S = 0.005  # a held clock looks again at least this often (else when woken)
+GATE_POLL_S = 0.0005
 MIN_STEP_S = 0.0005
 GATE_MAX_S = 0.75  # the longest the gate holds the clock (a commander that died: time goes on),
 # inside the HIL's hw watchdog (1.0 s) and longer than the 0.51 s starvations seen at load 9-14
@@ -167,7 +167,6 @@ class Plant:
         self.cycles = 0
         self._sim_time = float(self.engine.read().time[0])
         self._last_step_wall: float | None = None
-        self._last_packet_wall: float | None = None
         self._gated_since = 0.0
         self._failed_open = False
         self._t_complete: float | None = None
@@ -177,7 +176,6 @@ class Plant:
         self._latency_q = math.nan  # its newest packet's rotor target
         self.on_step: list[Callable[[Readouts], None]] = []
         self.gate: Callable[[float], bool] | None = None  # False: hold the clock (see below)
-        self.wake = threading.Event()  # set when what the gate waits for may have come
         rng = np.random.default_rng([seed, 7])
         noise = Noise(**IMU_NOISE, seed=seed,
                       gyro_bias=tuple(rng.uniform(-IMU_BIAS_GYRO, IMU_BIAS_GYRO, 3)),
@@ -210,11 +208,9 @@ class Plant:
         if j == self.latency_joint:
             self.packet_log.append((now, cmd.q))
             self._latency_q = cmd.q
-            self.wake.set()
         with self._cond:
             self.commands[j] = cmd
             self._seen[j] = True
-            self._last_packet_wall = now
             if self._t_complete is None and self._cycle_complete():
                 self._t_complete = now  # the bus cycle's end, by the packet that ended it
                 self._cond.notify()
@@ -248,7 +244,6 @@ class Plant:
         hold ends, the bus cycle in progress is dropped: the next step runs under packets
         sent after the commander's answer, so that answer acts from the plant time it was
         computed at."""
-        self.wake.clear()  # before the check: a wake-up after it is never lost
         if self.gate is None or self.gate(self._sim_time):
             self._failed_open = False
             if self._gated_since:
@@ -257,19 +252,14 @@ class Plant:
                 with self._cond:
                     self._seen = [False] * len(self._seen)
                     self._t_complete = None
-                    # The next step lasts from the bus cycle hw_node ran last (its reading of
-                    # the held state), not a full period: after a hold its next cycle may be
-                    # a catch-up one, 1 ms after the last, and a 5 ms step read in 1 ms
-                    # tripped its position-step detector.
-                    self._last_step_wall = self._last_packet_wall
             return False
         if self._failed_open:  # open until the commander is heard again
             return False
         now = time.monotonic()
         self._gated_since = self._gated_since or now
         if now - self._gated_since < GATE_MAX_S:
-            self.wake.wait(GATE_POLL_S)  # woken by what the gate waits for, not a busy poll
-            self._last_step_wall = None  # the pause is no time for the robot (see above)
+            self._stop.wait(GATE_POLL_S)  # the commander is behind: time waits for it
+            self._last_step_wall = None  # the pause is no time for the robot
             return True
         self.stats.gate_fail_opens += 1
         self._gated_since, self._failed_open = 0.0, True

@@ -72,7 +72,6 @@ class Run:
         self.plant.gate = self.rec.policy_gate
         self.rec.packet_carries = self.plant.carries
         self.rec.push = self.plant.push
-        self.rec.wake = self.plant.wake
         return self.plant.start()
 
     def _wait(self, cond, what: str, timeout: float) -> None:

@@ -110,7 +110,6 @@ class HilNode(Node):
         self.heard_wall = -math.inf  # steady s the newest command was heard
         self.between_ticks_opens = 0  # tick intervals the clock went on without a fresh IMU sample
         self.between_open = False
-        self.wake = threading.Event()  # the plant's (`Plant.wake`): set on what the gate waits for
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -213,7 +212,6 @@ class HilNode(Node):
 
     def _on_imu(self, m: Imu) -> None:
         self.last_imu_s = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
-        self.wake.set()
 
     def _on_command(self, m: JointState) -> None:
         self.heard_wall, self.between_open = time.monotonic(), False
@@ -224,7 +222,6 @@ class HilNode(Node):
             self.awaiting = (q, self.heard_wall)
             if self.armed:
                 self.commands.append((self.last_command_ns, time.monotonic(), q))
-        self.wake.set()
 
 
 def call(rec: Any, service: str, stop: threading.Event, timeout: float = 30.0) -> tuple[bool, str]:
