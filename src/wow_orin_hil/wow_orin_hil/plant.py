@@ -10,13 +10,14 @@ IMU site's motion with noise and bias.
 
 Pacing: the plant steps when every listening motor has received a command since the last
 step (one completed bus cycle), by the wall time between that cycle's end and the last
-one's, but at most one hardware period: a slow machine slows the plant's clock instead of breaking the loop, and
-hw_node's catch-up cycles after a late one see the motion real motors would show (its
-position-step detector compares steps with steady-clock time). A `gate` (the HIL sets
-one: the newest policy command and IMU sample no older than a policy period and a hardware
-period of plant time) also holds the clock while the commander is starved, as a loaded
-machine does to any process. The emulators answer at once from the
-latest plant state; they never wait for a step.
+one's, but at most one hardware period: a slow machine slows the plant's clock instead of
+breaking the loop, and hw_node's catch-up cycles after a late one see the motion real
+motors would show (its position-step detector compares steps with steady-clock time). A
+`gate` (the HIL's: at each policy tick, until that tick's command reached the motors, and
+while the newest IMU sample is old) holds the clock, for at most GATE_MAX_S of wall time:
+a starved process pauses plant time instead of acting late in it. After a hold the next
+step waits for a whole fresh bus cycle. The emulators answer at once from the latest plant
+state; they never wait for a step.
 
 Holding: at power-up the robot is in the jig (`stage` "jig": the whole state is put back at
 `hold_pose` after every step, so time advances and the motors read that pose); `gantry()`
@@ -43,6 +44,7 @@ from wow_orin_hw.units import KD_FACTOR, KP_FACTOR
 from wow_orin_hw.vn100_emulator import Noise, PhysicalState, Vn100Emulator
 from wow_orin_sim.config import EngineConfig
 from wow_orin_sim.engine import BatchedEngine, Readouts, quat_to_mat
+from wow_orin_sim.node_parameters import PARAMETERS as SIM_PARAMETERS
 
 TWO_PI = 2.0 * math.pi
 # VN-100 class noise on the emulated IMU (per sample) and a fixed bias per run.
@@ -50,10 +52,12 @@ IMU_NOISE = {"gyro_std": 0.003, "accel_std": 0.03, "attitude_std": 0.003}
 IMU_BIAS_GYRO = 0.002  # rad/s, per axis at most
 IMU_BIAS_ACCEL = 0.03  # m/s², per axis at most
 LATENCY_JOINT = "left_hip_pitch"  # whose packets time the commands (it moves every step)
+LATENCY_TOL_RAD = 0.02  # rotor rad: a packet carries a command whose target it is within this
 ON_TIME_FACTOR = 1.5  # a bus cycle completed within 1.5 periods of the last is on time
 GATE_POLL_S = 0.0005
 MIN_STEP_S = 0.0005
-GATE_MAX_S = 0.3  # the longest the gate holds the clock (a commander that died: time goes on)
+GATE_MAX_S = 0.75  # the longest the gate holds the clock (a commander that died: time goes on),
+# inside the HIL's hw watchdog (1.0 s) and longer than the 0.51 s starvations seen at load 9-14
 
 
 def law_at_joint(cmd: MotorCommand | None, m: WiredMotor, gear: float, encoder_turns: int,
@@ -71,12 +75,32 @@ def law_at_joint(cmd: MotorCommand | None, m: WiredMotor, gear: float, encoder_t
 
 
 class PlantMotor(EmulatedMotor):
-    """An emulated A1 whose rotor is a joint of the plant: no rotor model of its own."""
+    """An emulated A1 whose rotor is a joint of the plant: no rotor model of its own. A
+    step's motion is spread over its own length of wall time after the step (`motion`):
+    a reading soon after a step sees only the motion that time allows, as a real motor's
+    would (hw_node's position-step detector compares readings with steady-clock time, and
+    a 5 ms step read 1.1 ms after the last reading tripped it)."""
 
     plant: Plant | None = None
+    motion: tuple[float, float, float, float] | None = None  # rotor from, to, wall s at the step, span s
 
-    def advance(self, now: float) -> None:  # the plant sets q_r, dq_r after each step
-        return
+    def advance(self, now: float) -> None:
+        m = self.motion
+        if m is None:
+            return
+        q0, q1, t0, span = m
+        f = 1.0 if span <= 0.0 else min(1.0, max(0.0, (now - t0) / span))
+        self.q_r = q0 + f * (q1 - q0)
+
+    def moved(self, q_r: float, dq_r: float, span: float) -> None:
+        """The plant stepped `span` s: the rotor goes from where it reads now to `q_r`."""
+        now = time.monotonic()
+        if self.motion is None:
+            self.motion = (q_r, q_r, now, 0.0)
+        else:
+            self.advance(now)
+            self.motion = (self.q_r, q_r, now, span)
+        self.dq_r = dq_r
 
     def handle(self, cmd: MotorCommand, now: float) -> bytes | None:
         reply = super().handle(cmd, now)
@@ -92,6 +116,8 @@ class CycleStats:
     starts: deque = field(default_factory=lambda: deque(maxlen=200_000))
     sim: deque = field(default_factory=lambda: deque(maxlen=200_000))  # plant time after each
     step_s: deque = field(default_factory=lambda: deque(maxlen=200_000))
+    holds_s: deque = field(default_factory=lambda: deque(maxlen=200_000))  # wall s of each gate hold
+    gate_fail_opens: int = 0  # holds that ran out GATE_MAX_S: plant time went on without the commander
 
     def sim_at(self, wall: float) -> float:
         """Plant time at steady-clock time `wall` (after the last step begun by then)."""
@@ -143,10 +169,12 @@ class Plant:
         self._sim_time = float(self.engine.read().time[0])
         self._last_step_wall: float | None = None
         self._gated_since = 0.0
+        self._failed_open = False
         self._t_complete: float | None = None
         self.stats = CycleStats()
         self.latency_joint = self.index[LATENCY_JOINT]
         self.packet_log: deque = deque(maxlen=200_000)  # (steady s, rotor target) of that joint
+        self._latency_q = math.nan  # its newest packet's rotor target
         self.on_step: list[Callable[[Readouts], None]] = []
         self.gate: Callable[[float], bool] | None = None  # False: hold the clock (see below)
         rng = np.random.default_rng([seed, 7])
@@ -180,6 +208,7 @@ class Plant:
         j = self._slot[id(motor)]
         if j == self.latency_joint:
             self.packet_log.append((now, cmd.q))
+            self._latency_q = cmd.q
         with self._cond:
             self.commands[j] = cmd
             self._seen[j] = True
@@ -210,16 +239,37 @@ class Plant:
         """Out of the gantry: from the next step the robot stands on its own."""
         self.stage = "free"
 
+    def _held_by_gate(self) -> bool:
+        """True while the gate holds the clock (for at most GATE_MAX_S of wall time, then
+        open until the gate passes again: a commander that died does not stop time). When a
+        hold ends, the bus cycle in progress is dropped: the next step runs under packets
+        sent after the commander's answer, so that answer acts from the plant time it was
+        computed at."""
+        if self.gate is None or self.gate(self._sim_time):
+            self._failed_open = False
+            if self._gated_since:
+                self.stats.holds_s.append(time.monotonic() - self._gated_since)
+                self._gated_since = 0.0
+                with self._cond:
+                    self._seen = [False] * len(self._seen)
+                    self._t_complete = None
+            return False
+        if self._failed_open:  # open until the commander is heard again
+            return False
+        now = time.monotonic()
+        self._gated_since = self._gated_since or now
+        if now - self._gated_since < GATE_MAX_S:
+            self._stop.wait(GATE_POLL_S)  # the commander is behind: time waits for it
+            self._last_step_wall = None  # the pause is no time for the robot
+            return True
+        self.stats.gate_fail_opens += 1
+        self._gated_since, self._failed_open = 0.0, True
+        return False
+
     def _run(self) -> None:
         while not self._stop.is_set():
-            if self.gate is not None and not self.gate(self._sim_time):
-                now = time.monotonic()
-                self._gated_since = self._gated_since or now
-                if now - self._gated_since < GATE_MAX_S:  # else fail open: time never stops
-                    self._stop.wait(GATE_POLL_S)  # the commander is behind: time waits for it
-                    self._last_step_wall = None  # the pause is no time for the robot
-                    continue
-            self._gated_since = 0.0
+            if self._held_by_gate():
+                continue
             with self._cond:
                 if not self._cycle_complete():
                     self._cond.wait(0.05)
@@ -266,12 +316,23 @@ class Plant:
             e.reset([0], qpos=self.hold_qpos[None])  # never happens at these gains; never NaN out
             r = e.read()
         self.cycles += 1
+        self._publish_state(r, float(r.time[0]) - self._sim_time)
         self._sim_time = float(r.time[0])
-        self._publish_state(r)
         self.stats.step_s.append(time.perf_counter() - w0)
         for cb in self.on_step:
             cb(r)
         return r
+
+    def push(self) -> None:
+        """sim_node's ~/push with its default force and duration, on the pelvis from the next
+        step (call it from the plant's thread: an `on_step` callback)."""
+        self.engine.apply_force([0], np.array(SIM_PARAMETERS["push_force"].default),
+                                SIM_PARAMETERS["push_duration"].default)
+
+    def carries(self, q: float) -> bool:
+        """The latency joint's newest packet carries joint target `q` (read back through
+        the true table)."""
+        return abs(self._latency_q - self.rotor_target(self.latency_joint, q)) < LATENCY_TOL_RAD
 
     def rotor_target(self, joint: int, q: float) -> float:
         """The encoder angle at which joint `joint` is at `q` (true table, this power-up)."""
@@ -279,13 +340,13 @@ class Plant:
         return (self.gear * (e.direction * e.ratio * q + e.mount_offset_rad)
                 + TWO_PI * int(e.powerup_turns or 0))
 
-    def _publish_state(self, r: Readouts) -> None:
-        """Each motor's rotor from its joint (true table), the IMU's physical state."""
+    def _publish_state(self, r: Readouts, span: float = 0.0) -> None:
+        """Each motor's rotor from its joint (true table), spread over the step's `span`
+        (`PlantMotor.moved`), the IMU's physical state."""
         g = self.gear
         for e, q, qd in zip(self.entries, r.joint_pos[0], r.joint_vel[0], strict=True):
-            pm = self.motors[e.key]
-            pm.q_r = g * (e.direction * e.ratio * float(q) + e.mount_offset_rad)
-            pm.dq_r = g * e.direction * e.ratio * float(qd)
+            self.motors[e.key].moved(g * (e.direction * e.ratio * float(q) + e.mount_offset_rad),
+                                     g * e.direction * e.ratio * float(qd), span)
         rot = quat_to_mat(r.imu_quat)[0]
         self.imu.state = PhysicalState(
             orientation_wxyz=tuple(float(x) for x in r.imu_quat[0]),
