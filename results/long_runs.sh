@@ -12,6 +12,12 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 source scripts/env.sh >/dev/null
 run() { echo "== $(date -u +%FT%TZ) $*"; nice -n 5 "$@"; }
 mkdir -p results/validation results/rerun/comparison
+# A clone has no checkpoint.pt (never tracked): an unfinished run's committed copy,
+# checkpoint_resume.pt, is where it resumes (results/snapshot.sh writes it at a session's end).
+find results -name checkpoint_resume.pt | while read -r ck; do
+  d=$(dirname "$ck")
+  [ -f "$d/teacher.pt" ] || [ -f "$d/checkpoint.pt" ] || cp "$ck" "$d/checkpoint.pt"
+done
 
 # 1. The independent check of the shared teachers' landscape: 6 designs x 2 seeds, scored by the
 #    sweep's own fitness rollout (docs/serl.md, the verdict rule).
