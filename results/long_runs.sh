@@ -2,9 +2,9 @@
 # The queue of long runs, one at a time (2 cores: never two at once), resumable across sessions:
 #   nohup bash results/long_runs.sh >> results/long_runs.log 2>&1 &
 # Each step is skipped once its output exists and resumes from its checkpoint otherwise, so the
-# same line continues the queue wherever the last session stopped. Order: the science issue's
-# independent check (results/validation) and reruns (results/rerun); the deployment teacher's
-# restart (below) goes first once it exists. Stop it with `kill -- -PID` or Ctrl-C: each
+# same line continues the queue wherever the last session stopped. Order: the deployment
+# teacher and its student (results/deploy), then the science issue's independent check
+# (results/validation) and reruns (results/rerun). Stop it with `kill -- -PID` or Ctrl-C: each
 # serl command saves what it has and exits 130.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
@@ -19,14 +19,39 @@ find results -name checkpoint_resume.pt | while read -r ck; do
   [ -f "$d/teacher.pt" ] || [ -f "$d/checkpoint.pt" ] || cp "$ck" "$d/checkpoint.pt"
 done
 
-# 1. The independent check of the shared teachers' landscape: 6 designs x 2 seeds, scored by the
+# 1. The deployment teacher (results/deploy/COMMAND): locomotion_deploy's sharp tracking kernel,
+#    warm-started from the wide-kernel run's weights, then its student: distilled (warm-started
+#    from the committed bundle's gait), head fine-tuned, evaluated per command class (300
+#    episodes per class, with and without pushes).
+T=results/deploy/teacher
+if [ ! -f "$T/train.json" ]; then
+  resume=(); [ -f "$T/checkpoint.pt" ] && resume=(--resume)
+  run serl train --task locomotion_deploy --preset cpu --seed 0 --thigh 0.33 --shin 0.34 --draws per_robot \
+    --iterations 2800 --eval-every 40 --eval-episodes 128 --eval-episode-s 10 \
+    --warm-start results/deploy/teacher_wide_kernel/checkpoint_resume.pt --out "$T" "${resume[@]}" \
+    >> results/deploy/teacher.log 2>&1
+  cp results/deploy/teacher.log "$T/train.log"
+fi
+if [ ! -f "$T/distill_warm/student.pt" ]; then
+  run serl distill --run "$T" --iterations 1000 --warm-start results/locomotion/seed0/distill/student.pt \
+    --out "$T/distill_warm" > results/deploy/distill.log 2>&1
+fi
+if [ ! -f "$T/distill/student.pt" ]; then
+  run serl finetune --run "$T" --init-from "$T/distill_warm/student.pt" --iterations 500 --learning-rate 3e-4 \
+    --out "$T/distill" > results/deploy/finetune.log 2>&1
+fi
+if [ ! -f "$T/distill/per_command.json" ]; then
+  run serl evaluate --run "$T" --student "$T/distill" --episodes 300 > results/deploy/evaluate_student.log 2>&1
+fi
+
+# 2. The independent check of the shared teachers' landscape: 6 designs x 2 seeds, scored by the
 #    sweep's own fitness rollout (docs/serl.md, the verdict rule).
 if [ ! -f results/validation/validation.json ]; then
   run serl validate --out results/validation --teachers results/locomotion/seed0 results/locomotion/seed1 \
     results/locomotion/seed2 --seeds 0,1 >> results/validation/validate.log 2>&1
 fi
 
-# 2. Uncensored speed: SERL max_velocity, 3 seeds (one job at a time), then the five comparison
+# 3. Uncensored speed: SERL max_velocity, 3 seeds (one job at a time), then the five comparison
 #    runs that the raised clip and the per-robot gait period change.
 run serl replicate --task max_velocity --preset cpu --seeds 0,1,2 --out results/rerun/max_velocity \
   --cpus-per-job 2 >> results/rerun/max_velocity.log 2>&1
@@ -42,9 +67,3 @@ for job in cassie:locomotion cassie:max_velocity h1:locomotion h1:max_velocity w
   [ -f "$out/metrics.json" ] || run serl evaluate --run "$out" > "$out/evaluate.log" 2>&1
 done
 echo "== $(date -u +%FT%TZ) the queue is done"
-
-# The deployment teacher waits for its restart: its learning curve met the rule in
-# results/README.md at chunk 120 (sideways tracking error still 0.20 m/s for a 0.2 m/s command),
-# so it goes on from checkpoint_resume.pt's weights with the sharper tracking kernel, as a run
-# of its own. Its steps (teacher, distill, finetune, per-command evaluation) come back first in
-# this queue with that restart; until then the queue runs the science issue's runs.

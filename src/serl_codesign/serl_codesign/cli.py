@@ -80,7 +80,7 @@ def _train(a: argparse.Namespace) -> int:
     print(json.dumps(train(a.robot, a.task, get_preset(a.preset), a.seed, Path(a.out), design=design,
                            pushes=a.pushes, resume=a.resume, iterations=a.iterations, draws=a.draws,
                            eval_every=a.eval_every, eval_episodes=a.eval_episodes, eval_episode_s=a.eval_episode_s,
-                           backend=a.backend, device=a.device)))
+                           backend=a.backend, device=a.device, warm_start=a.warm_start)))
     return 0
 
 
@@ -342,6 +342,9 @@ def _train_parser(sub: Subparsers, tasks: tuple[str, ...], presets: tuple[str, .
     t.add_argument("--eval-episodes", type=number(int, 1, 65536), default=128,
                    help="robots per command class at each learning-curve point")
     t.add_argument("--eval-episode-s", type=HORIZON_S, default=10.0, help="episode length of a learning-curve point")
+    t.add_argument("--warm-start", type=Path, default=None, metavar="CHECKPOINT",
+                   help="start from the actor and critic of another run's checkpoint.pt (same network; "
+                        "optimizer and counts start fresh); recorded in run_config.json, give it again with --resume")
     _backend_options(t)
     t.set_defaults(func=_train)
 

@@ -24,6 +24,7 @@ from tqdm import tqdm
 from serl_codesign.ga import HISTORY_FIELDS, GeneticAlgorithm, design_spread, generation_summary
 from serl_codesign.presets import Preset
 from serl_codesign.runfiles import BUILD_ERRORS, RunFileError, describe_error, evolve_checkpoint, read_json
+from serl_codesign.tasks import make_task
 from wow_orin_runtime.command import held, progress
 
 
@@ -48,13 +49,15 @@ def check_resumable(before: dict, now: dict, out: Path) -> None:
     so the extension equals a run started with the larger number. The update's precision is a
     speed setting, not the run's identity: a run started as "bf16" (the former default)
     resumes as "auto", and on another CPU (changing the update's last bits). The backend is
-    its identity (another engine: other physics in float32 or float64); its device is not."""
+    its identity (another engine: other physics in float32 or float64); its device is not. The
+    task's tracking kernel is too: a task whose reward changed is another run."""
     now = json.loads(json.dumps(now))  # tuples as the saved file has them: lists
     old_defaults: dict[str, Any] = {"pushes": "shared", "randomization": "per_robot"}  # older runs lack these
     old_defaults |= {"robot": "wow_orin", "design": None, "draws": "fair"}  # evolve runs (serl train writes them)
     old_defaults["backend"] = "mujoco"  # runs from before the Warp backend
+    old_defaults["tracking_sigma"] = 0.25  # every task's kernel before locomotion_deploy sharpened its own
     for key in ("task", "preset", "seed", "pushes", "randomization", "preset_values", "robot", "design", "draws",
-                "backend"):
+                "backend", "tracking_sigma"):
         a, b = before.get(key, old_defaults.get(key)), now.get(key, old_defaults.get(key))
         if key == "preset_values" and isinstance(a, dict):
             a, b = ({**(v or {}), "num_evolutions": None, "precision": None} for v in (a, b))
@@ -95,7 +98,8 @@ def run_config(task: str, preset: Preset, seed: int, pushes: str, train_cfg: dic
                backend: str = "mujoco") -> dict:
     """run_config.json: what --resume compares (`check_resumable`)."""
     return {"task": task, "preset": preset.name, "seed": seed, "pushes": pushes, "randomization": "per_replica",
-            "preset_values": preset.to_dict(), "train_cfg": train_cfg, "ga": ga.cfg.to_dict(), "backend": backend}
+            "preset_values": preset.to_dict(), "train_cfg": train_cfg, "ga": ga.cfg.to_dict(), "backend": backend,
+            "tracking_sigma": make_task(task).tracking_sigma}
 
 
 def read_run_files(out: Path, config: dict, resume: bool) -> dict | None:

@@ -35,7 +35,8 @@ from serl_codesign.run_loop import (
     run_config,
     train_chunk,
 )
-from serl_codesign.training import make_env, make_runner, train_cfg_for
+from serl_codesign.runfiles import RunFileError, evolve_checkpoint
+from serl_codesign.training import SerlRunner, make_env, make_runner, train_cfg_for
 from wow_orin_description.registry import load_robot
 
 
@@ -54,11 +55,14 @@ DRAWS = ("fair", "per_robot")
 def train(robot: str, task: str, preset: Preset, seed: int, out: Path, design: tuple[float, float] | None = None,
           pushes: str = "per_replica", resume: bool = False, stop_after_chunks: int | None = None,
           iterations: int | None = None, draws: str = "fair", eval_every: int = 0, eval_episodes: int = 128,
-          eval_episode_s: float = 10.0, backend: str = "mujoco", device: str = "cpu") -> dict:
+          eval_episode_s: float = 10.0, backend: str = "mujoco", device: str = "cpu",
+          warm_start: Path | None = None) -> dict:
     """Train the teacher of `robot` at `design` into `out`; returns train.json's content.
     `pushes` as `serl evolve --pushes` (the committed SERL runs: per_replica); `draws`
     per_robot overrides it (and the fair randomisation and commands). `iterations`: total PPO
-    iterations, rounded up to whole chunks (default: a SERL run's)."""
+    iterations, rounded up to whole chunks (default: a SERL run's). `warm_start`: another run's
+    checkpoint.pt whose actor and critic weights start this run (its optimizer, counters and
+    random streams start fresh; the network must be the same)."""
     design = robot_design(robot, *(design or (None, None)))
     if draws not in DRAWS:
         raise ValueError(f"draws must be one of {DRAWS}, got {draws!r}")
@@ -79,6 +83,9 @@ def train(robot: str, task: str, preset: Preset, seed: int, out: Path, design: t
               "mode": "train", "draws": draws, "ppo_iterations": chunks * it}
     if per_robot:
         config["randomization"] = "per_robot"
+    if warm_start is not None:
+        config["warm_start"] = str(warm_start)
+    start = evolve_checkpoint(warm_start) if warm_start is not None else None  # read and checked first
     ck = read_run_files(out, config, resume)
     designs = np.tile(np.asarray(design, dtype=np.float64), (preset.population_size, 1))
     torch.manual_seed(seed)
@@ -89,6 +96,8 @@ def train(robot: str, task: str, preset: Preset, seed: int, out: Path, design: t
     if ck is not None:
         restore(run, ck)
         run.designs = designs
+    elif start is not None:
+        load_weights(runner, start, Path(warm_start or ""))
     chunk = _fixed_chunk
     if eval_every:
         curve = _curve(out, preset, task, design, robot, eval_episodes, eval_episode_s)
@@ -104,6 +113,15 @@ def train(robot: str, task: str, preset: Preset, seed: int, out: Path, design: t
               "peak_rss_mb": round(peak_rss_mb(), 1)}
     (out / "train.json").write_text(json.dumps(result, indent=2))
     return result
+
+
+def load_weights(runner: SerlRunner, start: dict, path: Path) -> None:
+    """A warm start: the actor and critic of another run's checkpoint, nothing else."""
+    try:
+        runner.alg.load(start["alg"], {"actor": True, "critic": True}, True)
+    except (RuntimeError, KeyError) as e:
+        raise RunFileError(f"{path}: the warm start's networks do not fit this run "
+                           f"({str(e).splitlines()[0][:160]})") from None
 
 
 def _curve(out: Path, preset: Preset, task: str, design: tuple[float, float], robot: str, episodes: int,
