@@ -29,8 +29,7 @@ if [ ! -f "$T/train.json" ]; then
   run serl train --task locomotion_deploy --preset cpu --seed 0 --thigh 0.33 --shin 0.34 --draws per_robot \
     --iterations 2800 --eval-every 40 --eval-episodes 128 --eval-episode-s 10 \
     --warm-start results/deploy/teacher_wide_kernel/checkpoint_resume.pt --out "$T" "${resume[@]}" \
-    >> results/deploy/teacher.log 2>&1
-  cp results/deploy/teacher.log "$T/train.log"
+    >> "$T/train.log" 2>&1  # tracked: the log goes on across sessions and clones
 fi
 if [ ! -f "$T/distill_warm/student.pt" ]; then
   run serl distill --run "$T" --iterations 1000 --warm-start results/locomotion/seed0/distill/student.pt \
