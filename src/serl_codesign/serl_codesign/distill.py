@@ -29,7 +29,6 @@ from serl_codesign.runfiles import (
     teacher_checkpoint,
 )
 from serl_codesign.training import (
-    command_draws_of,
     design_of,
     learn_with_progress,
     load_run_config,
@@ -256,7 +255,7 @@ def distill(run_dir: Path, design: str = "best", iterations: int | None = None, 
     torch.set_num_threads(preset.torch_threads)
     # The design is fixed: each robot draws its own pushes (EnvConfig.pushes).
     env = make_env(preset, task, np.array([[t, s]]), seed=seed, envs_per_individual=num_envs, pushes="per_robot",
-                   push_interval_s=push_interval_s, commands=command_draws_of(run_dir))
+                   push_interval_s=push_interval_s)
     if prev is not None:  # a warm start may widen the student's layout, never narrow it
         was = prev["cfg"]["student"]
         estimator_memory = estimator_memory or bool(was.get("estimator_memory", False))

@@ -37,7 +37,7 @@ from serl_codesign.env import SerlEnv
 from serl_codesign.run_loop import peak_rss_mb
 from serl_codesign.runfiles import student_checkpoint, teacher_checkpoint
 from serl_codesign.student import StudentModel
-from serl_codesign.training import command_draws_of, learn_with_progress, load_run_config, make_env, preset_of
+from serl_codesign.training import learn_with_progress, load_run_config, make_env, preset_of
 from wow_orin_runtime.command import progress
 
 LATENT = "latent"  # the obs group PPO's actor sees: the frozen student's y_t
@@ -104,8 +104,7 @@ def finetune(run_dir: Path, init_from: Path, iterations: int, out_dir: Path, num
     torch.manual_seed(seed)
     torch.set_num_threads(preset.torch_threads)
 
-    env = make_env(preset, task, np.array([[t, s]]), seed=seed, envs_per_individual=num_envs, pushes="per_robot",
-                   commands=command_draws_of(run_dir))
+    env = make_env(preset, task, np.array([[t, s]]), seed=seed, envs_per_individual=num_envs, pushes="per_robot")
     distilled = student_runner(env, prev, Path(init_from))
     with open(os.devnull, "w") as devnull, contextlib.redirect_stdout(devnull):
         load_teacher_weights(distilled, teacher_ck, run_dir)

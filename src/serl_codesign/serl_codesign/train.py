@@ -85,7 +85,7 @@ def train(robot: str, task: str, preset: Preset, seed: int, out: Path, design: t
         config["randomization"] = "per_robot"
     if warm_start is not None:
         config["warm_start"] = str(warm_start)
-    start = evolve_checkpoint(warm_start) if warm_start is not None else None  # read and checked first
+    start = None if warm_start is None else (Path(warm_start), evolve_checkpoint(warm_start))  # checked first
     ck = read_run_files(out, config, resume)
     designs = np.tile(np.asarray(design, dtype=np.float64), (preset.population_size, 1))
     torch.manual_seed(seed)
@@ -97,7 +97,7 @@ def train(robot: str, task: str, preset: Preset, seed: int, out: Path, design: t
         restore(run, ck)
         run.designs = designs
     elif start is not None:
-        load_weights(runner, start, Path(warm_start or ""))
+        load_weights(runner, start[1], start[0])
     chunk = _fixed_chunk
     if eval_every:
         curve = _curve(out, preset, task, design, robot, eval_episodes, eval_episode_s)

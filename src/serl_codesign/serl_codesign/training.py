@@ -157,12 +157,6 @@ def design_of(run_dir: Path) -> dict:
     return read_best_design(run_dir)
 
 
-def command_draws_of(run_dir: Path) -> str:
-    """EnvConfig.commands for phase 2: per_robot where the teacher learned from per-robot command
-    draws (`serl train --draws per_robot`), so the student sees the same command space."""
-    return "per_robot" if load_run_config(run_dir).get("draws") == "per_robot" else "shared"
-
-
 def preset_of(run_dir: Path) -> tuple[Preset, str, int]:
     rc = load_run_config(run_dir)
     return get_preset(rc["preset"]), rc["task"], int(rc["seed"])

@@ -1,6 +1,6 @@
 """The deployment teacher's run: `serl distill`, `serl finetune` and `serl bundle` take a
-`serl train` run (a fixed design, no best_design.json) and keep its per-robot command draws,
-so the student learns the command space its teacher learned; its tracking kernel is part of
+`serl train` run (a fixed design, no best_design.json; with one design every robot draws its
+own commands, as the deployment teacher's did); its tracking kernel is part of
 its identity, and a run may start from another's weights (a warm start)."""
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from serl_codesign.finetune import finetune
 from serl_codesign.presets import get_preset
 from serl_codesign.runfiles import RunFileError, evolve_checkpoint
 from serl_codesign.train import load_weights, train
-from serl_codesign.training import command_draws_of, design_of, make_env, make_runner, train_cfg_for
+from serl_codesign.training import design_of, make_env, make_runner, train_cfg_for
 
 TINY = dataclasses.replace(get_preset("smoke"), warmup_iterations=2, num_evolutions=0)
 DESIGN = (0.33, 0.34)
@@ -33,14 +33,10 @@ def deploy_run(tmp_path_factory) -> Path:
     return out
 
 
-def test_a_train_run_answers_its_fixed_design_and_its_command_draws(deploy_run: Path, tmp_path: Path) -> None:
+def test_a_train_run_answers_its_fixed_design(deploy_run: Path) -> None:
     assert not (deploy_run / "best_design.json").exists()
     best = design_of(deploy_run)
     assert (best["thigh_m"], best["shin_m"]) == DESIGN
-    assert command_draws_of(deploy_run) == "per_robot"
-    rc = json.loads((deploy_run / "run_config.json").read_text())
-    (tmp_path / "run_config.json").write_text(json.dumps({**rc, "draws": "fair"}))
-    assert command_draws_of(tmp_path) == "shared"
 
 
 def test_distill_finetune_and_bundle_a_train_run(deploy_run: Path, tmp_path: Path) -> None:
