@@ -7,4 +7,6 @@ bash scripts/setup.sh
 # shellcheck disable=SC1091
 source scripts/env.sh
 python -m mypy --config-file mypy.ini
-python -m pytest -q "$@"
+# Two workers: most node tests wait on wall time (a sim in real time, DDS discovery), so two
+# overlap on 2 cores; conftest.py keeps a file's tests, and files that share a resource, in one.
+python -m pytest -q -n "${TEST_WORKERS:-2}" --dist loadgroup "$@"

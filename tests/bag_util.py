@@ -8,13 +8,13 @@ import signal
 import subprocess
 import sys
 import time
-import zlib
 from array import array
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from conftest import wait_signals_held
+
+from conftest import ros_domain_id, wait_signals_held, worker_domain
 
 ROOT = Path(__file__).resolve().parents[1]
 TESTS = Path(__file__).resolve().parent
@@ -31,7 +31,9 @@ DOMAINS = {"published_bag": 215, "record_replay_record": 216, "replay_options": 
 def isolated_env(key: str) -> dict[str, str]:
     """ros_env for module-scoped fixtures: own domain id, localhost discovery."""
     env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(DOMAINS.get(key, 220 + zlib.crc32(key.encode()) % 12))
+    fixed = DOMAINS.get(key)
+    domain = worker_domain(fixed) if fixed is not None else ros_domain_id(key, 220, 12)
+    env["ROS_DOMAIN_ID"] = str(domain)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env["PYTHONUNBUFFERED"] = "1"
     return env

@@ -23,11 +23,30 @@ def installed_exe(pkg: str, exe: str) -> str:
     return str(path)
 
 
+MAX_DOMAIN_ID = 232  # Fast DDS on Linux: the highest id whose ports stay below 65536
+
+
+def worker_domain(domain: int) -> int:
+    """`domain` moved to this pytest-xdist worker's share of the ids: worker w of n keeps the
+    ids equal to w modulo n, so tests running side by side in two workers never share a
+    domain (within a worker, tests run one after another). Unchanged without xdist."""
+    n = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    w = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw"))
+    moved = domain - domain % n + w
+    return moved if moved <= MAX_DOMAIN_ID else moved - n
+
+
+def ros_domain_id(key: str, first: int = 1, span: int = 100) -> int:
+    """The ROS_DOMAIN_ID of a test (or module) named `key`: first .. first+span-1 by its
+    hash, then `worker_domain`."""
+    return worker_domain(first + zlib.crc32(key.encode()) % span)
+
+
 def ros_variables(nodeid: str, first_domain: int = 1) -> dict[str, str]:
     """An isolated ROS 2 environment for one test (or module): its own ROS_DOMAIN_ID from
     `first_domain` .. +99, so tests cannot hear each other, and DDS discovery on localhost."""
     return {
-        "ROS_DOMAIN_ID": str(first_domain + zlib.crc32(nodeid.encode()) % 100),
+        "ROS_DOMAIN_ID": str(ros_domain_id(nodeid, first_domain)),
         "ROS_AUTOMATIC_DISCOVERY_RANGE": os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"),
         "PYTHONUNBUFFERED": "1",
     }

@@ -19,6 +19,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu, JointState
 
+from conftest import worker_domain
+
 SIM_NODE = ROOT / "install" / "wow_orin_sim" / "lib" / "wow_orin_sim" / "sim_node"
 SENSORS = {"/joint_states": JointState, "/imu/data": Imu}
 ALL_TOPICS = [*SENSORS, "/clock", "/odom", "/diagnostics"]
@@ -31,7 +33,7 @@ def _stamp(raw: bytes) -> tuple[int, int]:
 @pytest.mark.skipif(not SIM_NODE.exists(), reason=f"{SIM_NODE} not built (wow_orin_sim's "
                     "sim_node is missing): run scripts/setup.sh")
 def test_bag_from_sim_node_matches_what_sim_published(ros_env, monkeypatch, tmp_path: Path):
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(DOMAINS["sim_node"]))  # see bag_util.DOMAINS
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(worker_domain(DOMAINS["sim_node"])))  # see bag_util.DOMAINS
     ros_env = dict(os.environ)
     rec = record(["-o", str(tmp_path / "sim"), *ALL_TOPICS, "--chunk-interval", "0.5"],
                  ros_env, tmp_path)

@@ -4,16 +4,21 @@ shared by the module, the report from the JSON line."""
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import json
 import os
 import subprocess
-import zlib
 from pathlib import Path
 from typing import Any
 
 from wow_orin_hil.plant_table import TRUE_TABLE, PlantTable, load_table
 
 from wow_orin_description import load_robot
+
+_ROOT_CONFTEST = Path(__file__).resolve().parents[3] / "tests" / "conftest.py"
+_spec = importlib.util.spec_from_file_location("_wow_orin_root_conftest", _ROOT_CONFTEST)
+_root = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_root)
 
 ROOT = Path(__file__).resolve().parents[3]
 EXE = ROOT / "install" / "wow_orin_hil" / "lib" / "wow_orin_hil" / "wow-orin-hil"
@@ -36,7 +41,7 @@ def run_hil(key: str, tmp: Path, calibration: Path, *args: str, timeout: float =
     if not EXE.exists():
         raise AssertionError(f"{EXE} missing: run scripts/setup.sh (colcon build) first")
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
-    domain = 120 + zlib.crc32(key.encode()) % 100
+    domain = _root.ros_domain_id(key, 120)
     cmd = [str(EXE), "--json", "--no-sim", "--calibration-file", str(calibration),
            "--logdir", str(tmp / "logs"), "--domain-id", str(domain), *args]
     p = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout)

@@ -6,12 +6,12 @@ timing assertions.
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 import os
 import subprocess
 import time
-import zlib
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -26,6 +26,11 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from wow_orin_description import load_robot
+
+_ROOT_CONFTEST = Path(__file__).resolve().parents[3] / "tests" / "conftest.py"
+_spec = importlib.util.spec_from_file_location("_wow_orin_root_conftest", _ROOT_CONFTEST)
+_root = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_root)
 
 ROBOT = load_robot()
 GEAR = ROBOT.a1.gear_ratio
@@ -44,7 +49,7 @@ def installed_exe(exe: str, pkg: str = "wow_orin_hw") -> str:
 def domain_env(key: str) -> dict[str, str]:
     """Own ROS_DOMAIN_ID per test (or module), DDS discovery on localhost only."""
     env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(1 + zlib.crc32(key.encode()) % 100)
+    env["ROS_DOMAIN_ID"] = str(_root.ros_domain_id(key))
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE",
                                                           "LOCALHOST")
     env["PYTHONUNBUFFERED"] = "1"
