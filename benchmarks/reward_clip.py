@@ -33,6 +33,7 @@ import torch
 
 import serl_codesign.env as env_module
 from serl_codesign.command_classes import COMMAND_CLASSES
+from serl_codesign.runfiles import evolve_checkpoint
 from serl_codesign.training import load_teacher, make_env, preset_of, robot_of
 
 
@@ -42,7 +43,7 @@ def _teacher_dir(run: Path, checkpoint: Path | None) -> Path:
         return run
     scratch = Path(tempfile.mkdtemp(prefix="reward_clip_"))
     shutil.copy(run / "run_config.json", scratch / "run_config.json")
-    alg = torch.load(checkpoint, map_location="cpu", weights_only=False)["alg"]
+    alg = evolve_checkpoint(checkpoint)["alg"]
     torch.save({"actor_state_dict": alg["actor_state_dict"], "critic_state_dict": alg["critic_state_dict"]},
                scratch / "teacher.pt")
     return scratch
