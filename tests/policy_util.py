@@ -36,6 +36,7 @@ INSTALL = Path(__file__).resolve().parents[1] / "install"
 ROBOT = load_robot()
 RELIABLE = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
 SIM_DT = 0.005  # the sim's step: /clock and sensors
+CONTROL_DT = 0.02  # the test bundles' control period (make_bundle)
 
 
 def make_student(seed: int = 0) -> DeployableStudent:
@@ -50,7 +51,7 @@ def make_bundle(out: Path, seed: int = 0, action_scale: float = 0.1, extra: dict
     teacher = out.parent / f"teacher_{seed}.pt"
     torch.save({"actor_state_dict": {}, "critic_state_dict": {}, "iter": 0}, teacher)
     return write_bundle(out, *DESIGN, "locomotion", seed, student or make_student(seed), teacher, action_scale, 5.0,
-                        0.02, ObservationConfig(), {"best_fitness": 1.0}, extra=extra)
+                        CONTROL_DT, ObservationConfig(), {"best_fitness": 1.0}, extra=extra)
 
 
 def start(exe: str, env: dict[str, str], *params: str) -> subprocess.Popen:
@@ -189,13 +190,24 @@ class Client:
             self.imu_edit(imu)
         self.pub_imu.publish(imu)
 
-    def run(self, seconds: float, sensor_every: int | None = 1, pause: float = 0.002, nan: bool = False) -> None:
+    def run(self, seconds: float, sensor_every: int | None = 1, pause: float = 0.002, nan: bool = False,
+            paced: bool = False) -> None:
         """Play `seconds` of 5 ms steps from `self.t` on: /clock every step, the sensors every
-        `sensor_every` steps (None: silence), `pause` s of wall time per step."""
+        `sensor_every` steps (None: silence), `pause` s of wall time per step. `paced`: after
+        each control period's steps, wait (at most 2 s) for the node's command of that period
+        (it publishes one every period, a policy or a damping command), so that a node starved
+        of CPU is not left behind by the clock: bounds stated in sim time then hold under load."""
+        per_period = round(CONTROL_DT / SIM_DT)
+        heard = len(self.cmds)
         for k in range(round(seconds / SIM_DT)):
             self.t += SIM_DT
             self.play(self.t, sensors=sensor_every is not None and k % sensor_every == 0, nan=nan)
             time.sleep(pause)
+            if paced and (k + 1) % per_period == 0:
+                t0 = time.monotonic()
+                while len(self.cmds) <= heard and time.monotonic() - t0 < 2.0:
+                    time.sleep(0.002)
+                heard = len(self.cmds)
 
     def wait_for_node(self) -> None:
         self.wait(lambda: self.pub_js.get_subscription_count() > 0 and self.enable.service_is_ready(), 60, "node")
@@ -227,7 +239,13 @@ def in_policy_mode(ros_env, bundle, log: list[str], *params: str):
     try:
         c.wait_for_node()
         c.run(0.5)
-        c.wait(lambda: any(d["mode"] == "policy" for d in c.diag), 10, "policy mode")
+        # The sim plays on while we wait: a pause here past sensor_timeout_steady (1 s of wall
+        # time, a loaded machine) would damp the node before the test begins.
+        deadline = time.monotonic() + 30.0
+        while not any(d["mode"] == "policy" for d in c.diag):
+            if time.monotonic() > deadline:
+                raise AssertionError("timed out waiting for policy mode")
+            c.run(CONTROL_DT)
         yield proc, c
     finally:
         c.close()

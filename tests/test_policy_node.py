@@ -11,9 +11,9 @@ import time
 import numpy as np
 import pytest
 import torch
-from conftest import installed_exe
 from policy_util import (
     ALIAS_BOMB,
+    CONTROL_DT,
     DESIGN,
     SIM_DT,
     Client,
@@ -27,6 +27,7 @@ from policy_util import (
 )
 from std_msgs.msg import String
 
+from conftest import installed_exe
 from wow_orin_description import load_robot
 from wow_orin_policy.bundle import load_bundle
 from wow_orin_policy.observation import TERMS
@@ -34,7 +35,11 @@ from wow_orin_policy.observation import TERMS
 ROBOT = load_robot()
 
 SENSOR_TIMEOUT = 0.1  # the node's documented default
-DT = 0.02  # the test bundle's control period
+DT = CONTROL_DT
+# These tests judge the sim-clock checks (bounds in sim time). The steady-clock check, whose
+# own test is in test_policy_inputs.py (a stopped clock), stays out of their way: a loaded machine can starve this
+# test's player for a second of wall time, which that check rightly calls silence.
+STEADY_OFF = "sensor_timeout_steady:=10.0"
 # A refusing node exits after importing torch and reading the bundle: seconds, a minute on a loaded machine.
 EXIT_WAIT_S = 180
 
@@ -97,16 +102,16 @@ def test_late_sensors_keep_the_policy_silence_damps(ros_env, tmp_path) -> None:
     marker = tmp_path / "written_by_torchscript"
     torch.jit.script(WritesAFile(str(marker))).save(str(b / "student.pt"))
     log: list[str] = []
-    with in_policy_mode(ros_env, b, log) as (proc, c):
+    with in_policy_mode(ros_env, b, log, STEADY_OFF) as (proc, c):
         n0 = len(c.cmds)
-        c.run(1.0, sensor_every=12)  # sensors every 60 ms
+        c.run(1.0, sensor_every=12, paced=True)  # sensors every 60 ms
         t_last = c.t - SIM_DT * ((round(1.0 / SIM_DT) - 1) % 12)  # stamp of the last sensor sample
         time.sleep(0.3)
         late = c.cmds[n0:]
         assert len(late) >= 40 and not any(_is_damping(m) for m in late), len(late)
         assert all(d["mode"] == "policy" for d in c.diag[-2:]), c.diag[-2:]
         n1 = len(c.cmds)
-        c.run(0.4, None, pause=0.01)  # silence: the clock runs on (slowly: the node keeps up under load)
+        c.run(0.4, None, pause=0.01, paced=True)  # silence: the clock runs on, paced by the node
         c.wait(lambda: any(_is_damping(m) for m in c.cmds[n1:]), 10, "damping on silence")
         first = next(m for m in c.cmds[n1:] if _is_damping(m))
         waited = _sec(first.header.stamp) - t_last
@@ -121,23 +126,28 @@ def test_late_sensors_keep_the_policy_silence_damps(ros_env, tmp_path) -> None:
 
 def test_nan_then_silence_gives_damping(ros_env, bundle) -> None:
     log: list[str] = []
-    with in_policy_mode(ros_env, bundle, log) as (proc, c):
+    with in_policy_mode(ros_env, bundle, log, STEADY_OFF) as (proc, c):
         assert c.cmds and len(c.cmds[-1].position) == 9
         # A NaN IMU sample -> damping, the node stays up.
         c.run(SIM_DT, nan=True)
+        time.sleep(0.3)  # read before newer samples arrive: a lagging node's queue drops old ones
         c.run(0.1)
         c.wait(lambda: any(d["mode"] == "damping" for d in c.diag), 10, "damping")
-        assert any("NaN/inf in /imu/data" in d["reason"] for d in c.diag)
+        reasons = sorted({(d["mode"], d["reason"]) for d in c.diag})
+        assert any("NaN/inf in /imu/data" in d["reason"] for d in c.diag), reasons
         c.wait(lambda: _is_damping(c.cmds[-1]), 5, "damping request")
         assert proc.poll() is None
         # ~/enable brings it back (ramp, then policy).
         assert c.call_enable(True).success
         c.run(0.4)
         c.wait(lambda: c.diag[-1]["mode"] == "policy" and len(c.cmds[-1].position) == 9, 10, "re-enable")
-        # Silence: the clock runs on, the sensors stop.
+        # Silence: the clock runs on, the sensors stop. First the clock waits a moment: a
+        # loaded node may still hold queued clock ticks, and the node counts silence from when
+        # it heard the last sample.
         t_last = c.t
+        time.sleep(0.3)
         n0 = len(c.cmds)
-        c.run(0.4, None, pause=0.01)
+        c.run(0.4, None, pause=0.01, paced=True)  # the bound below is in sim time
         c.wait(lambda: any(_is_damping(m) for m in c.cmds[n0:]), 10, "damping on silence")
         first = next(m for m in c.cmds[n0:] if _is_damping(m))
         assert _sec(first.header.stamp) - t_last <= SENSOR_TIMEOUT + 2 * DT + 1e-6, _sec(first.header.stamp) - t_last
