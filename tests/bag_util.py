@@ -13,7 +13,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
 from conftest import ros_domain_id, wait_signals_held, worker_domain
 
 ROOT = Path(__file__).resolve().parents[1]

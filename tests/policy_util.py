@@ -194,9 +194,11 @@ class Client:
             paced: bool = False) -> None:
         """Play `seconds` of 5 ms steps from `self.t` on: /clock every step, the sensors every
         `sensor_every` steps (None: silence), `pause` s of wall time per step. `paced`: after
-        each control period's steps, wait (at most 2 s) for the node's command of that period
-        (it publishes one every period, a policy or a damping command), so that a node starved
-        of CPU is not left behind by the clock: bounds stated in sim time then hold under load."""
+        each control period's steps, wait (at most 2 s, then no more in this call) for the
+        node's command of that period (it publishes one every period: hold targets, a policy or
+        a damping command), so that a node starved of CPU is not left behind by the clock and
+        its sensor queues (the last 5 samples) never drop one: bounds stated in sim time, and
+        single hostile samples, then hold under load."""
         per_period = round(CONTROL_DT / SIM_DT)
         heard = len(self.cmds)
         for k in range(round(seconds / SIM_DT)):
@@ -207,6 +209,7 @@ class Client:
                 t0 = time.monotonic()
                 while len(self.cmds) <= heard and time.monotonic() - t0 < 2.0:
                     time.sleep(0.002)
+                paced = len(self.cmds) > heard  # a node that sends nothing (waiting) is not waited for
                 heard = len(self.cmds)
 
     def wait_for_node(self) -> None:

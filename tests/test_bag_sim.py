@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 import rclpy
 from bag_util import DOMAINS, ROOT, Proc, plain, record
+from conftest import worker_domain
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.context import Context
@@ -18,8 +19,6 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu, JointState
-
-from conftest import worker_domain
 
 SIM_NODE = ROOT / "install" / "wow_orin_sim" / "lib" / "wow_orin_sim" / "sim_node"
 SENSORS = {"/joint_states": JointState, "/imu/data": Imu}

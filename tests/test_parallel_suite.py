@@ -7,7 +7,6 @@ from __future__ import annotations
 import importlib.util
 
 import pytest
-
 from conftest import MAX_DOMAIN_ID, ROOT, worker_domain
 
 

@@ -1,7 +1,8 @@
 """policy_node against hostile and failing inputs, through ROS (separate process): an IMU
 sample beyond the IMU's full scale damps and never poisons odom/estimate; a sample stamped an
 hour ahead is refused; a joint named twice is refused; a run-time max_tilt applies at once; a
-stopped /clock under use_sim_time damps on the steady clock (a slow one does not); no ramp
+stopped /clock under use_sim_time damps on the steady clock (a slow one, or a node held up
+for a while, does not); no ramp
 starts from a measured pose beyond the joint limits; every fault is in the log, also while
 waiting to start. One node serves the tests that start in policy mode (re-enabled by each)."""
 
@@ -9,6 +10,7 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import subprocess
 import time
 from collections.abc import Iterator
@@ -17,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import installed_exe, ros_variables
-from policy_util import SIM_DT, Client, _is_damping, _sec, _t, make_bundle, stop
+from policy_util import CONTROL_DT, SIM_DT, Client, _is_damping, _sec, _t, make_bundle, stop
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 
@@ -43,7 +45,7 @@ class Running:
         c.imu_edit = c.js_edit = None
         deadline = time.monotonic() + 30
         while True:
-            c.run(0.1)
+            c.run(0.1, paced=True)
             r = c.call_enable(True)
             if r.success:
                 break
@@ -51,7 +53,7 @@ class Running:
         n = len(c.diag)
         while not any(d["mode"] == "policy" for d in c.diag[n:]):
             assert time.monotonic() < deadline and self.proc.poll() is None, c.diag[-1:]
-            c.run(0.05)
+            c.run(0.05, paced=True)
         return c
 
     def close(self) -> None:
@@ -85,7 +87,7 @@ def _play_until(c: Client, pred, what: str, timeout: float = 30.0) -> None:
     deadline = time.monotonic() + timeout
     while not pred():
         assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        c.run(0.05)
+        c.run(0.05, paced=True)
 
 
 def _wait_mode(c: Client, mode: str, what: str) -> dict:
@@ -104,9 +106,9 @@ def test_imu_beyond_full_scale_damps_and_the_estimate_stays_finite(node) -> None
     c = node.to_policy()
     c.imu_edit = lambda m: setattr(m.angular_velocity, "x", 1e200)
     c.run(SIM_DT)
-    time.sleep(0.1)  # sensor QoS keeps the last 5: let the node take this one before more come
+    time.sleep(0.3)  # sensor QoS keeps the last 5: let the node take this one before more come
     c.imu_edit = None
-    c.run(0.1)
+    c.run(0.1, paced=True)
     d = _wait_mode(c, "damping", "damping on a 1e200 rate")
     assert "full scale" in d["reason"], d
     node.to_policy()
@@ -123,7 +125,7 @@ def test_imu_stamped_an_hour_ahead_is_refused(node) -> None:
     ahead = c.t + SIM_DT + 3600.0
     c.imu_edit = lambda m: setattr(m.header, "stamp", _t(ahead))
     c.run(SIM_DT)
-    time.sleep(0.1)
+    time.sleep(0.3)
     c.imu_edit = None
     n = len(c.odom)
     _play_until(c, lambda: len(c.odom) > n + 20, "estimates after the sample")
@@ -186,6 +188,25 @@ def test_a_stopped_clock_damps_on_the_steady_clock_a_slow_one_does_not(node) -> 
     assert 0.8 <= waited < 10.0, waited  # sensor_timeout_steady 1 s after the last sample
     c.wait(lambda: _is_damping(c.cmds[-1]), 10, "a damping request")
     c.wait(lambda: "has /clock stopped?" in node.text(), 10, "the log line")
+
+
+def test_a_held_up_node_reads_its_queue_before_it_judges_silence(node) -> None:
+    """The node's process held up for 1.5 s (a loaded machine) while the sim plays on: its
+    first callback after that is the overdue steady-clock timer, before the samples queued
+    meanwhile are read. That check is skipped once, so it does not call 1.5 s of its own
+    absence sensor silence; the policy goes on."""
+    c = node.to_policy()
+    n = len(c.diag)
+    os.kill(node.proc.pid, signal.SIGSTOP)
+    try:
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 1.5:
+            c.run(CONTROL_DT, pause=0.01)
+    finally:
+        os.kill(node.proc.pid, signal.SIGCONT)
+    c.run(0.5, paced=True)
+    assert not any(d["mode"] == "damping" for d in c.diag[n:]), [d["reason"] for d in c.diag[n:] if d["reason"]]
+    assert c.diag[-1]["mode"] == "policy", c.diag[-1]
 
 
 def test_waiting_logs_a_fallen_robot_and_no_ramp_starts_beyond_the_joint_limits(ros_env, tmp_path) -> None:

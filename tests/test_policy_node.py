@@ -11,6 +11,7 @@ import time
 import numpy as np
 import pytest
 import torch
+from conftest import installed_exe
 from policy_util import (
     ALIAS_BOMB,
     CONTROL_DT,
@@ -27,7 +28,6 @@ from policy_util import (
 )
 from std_msgs.msg import String
 
-from conftest import installed_exe
 from wow_orin_description import load_robot
 from wow_orin_policy.bundle import load_bundle
 from wow_orin_policy.observation import TERMS
