@@ -6,13 +6,20 @@ velocity v_t, then e_t = friction, added mass, motor strength, push state, and t
 L = (l_t, l_s)), `critic` (extra state for the value function only). Auto-reset on falls
 and time-outs; per-episode reward terms in `extras["episode"]`. `EnvConfig.robot` picks the
 robot (Wow Orin by default); what differs per robot follows tasks.robot_rules.
+
+The MDP (observations, rewards, terminations, the gait clock, commands, episode sums and
+the auto-reset bookkeeping) runs on the engine's arrays: numpy float64 on the mujoco
+backend, torch float32 tensors on `EnvConfig.device` on the warp backend (the engine's
+readouts stay there, wow_orin_policy.arrays picks the operations). What stays on the host
+on both: the random draws of the events (randomisation, pushes, commands) and the resets,
+which recompile per-robot MjModels; docs/gpu.md names what crosses per step.
 """
 
 from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol, cast
 
 import numpy as np
 import torch
@@ -33,6 +40,7 @@ from serl_codesign.tasks.observations import (
 from serl_codesign.tasks.terminations import TerminationInputs, any_terminated, compute_terminations
 from wow_orin_description import load_robot, registry
 from wow_orin_policy import observation as obs_lib
+from wow_orin_policy.arrays import NUMPY, Array, Ops, TorchOps, to_numpy
 from wow_orin_sim.backends import make_engine
 from wow_orin_sim.config import EngineConfig, PushConfig, RandomizationConfig, check_backend
 from wow_orin_sim.engine import BatchedEngine, Readouts
@@ -40,6 +48,9 @@ from wow_orin_sim.engine import BatchedEngine, Readouts
 __all__ = ["PRIVILEGED_VEL_DIM", "VELOCITY_SCALE", "EnvConfig", "SerlEnv"]
 
 PUSH_MODES = ("shared", "per_replica", "per_robot")
+# The engine's host-side per-robot values the observations read (randomisation draws, the
+# last push, the designs) and the action's offset (the default pose).
+ENGINE_PARAMS = ("friction", "added_mass", "motor_strength", "last_push", "designs", "default_pose")
 COMMAND_MODES = ("shared", "per_robot")
 
 
@@ -78,10 +89,21 @@ class EnvConfig:
             raise ValueError(f"commands must be one of {COMMAND_MODES}, got {self.commands!r}")
 
 
+class DeviceEngine(Protocol):
+    """What the env calls on the warp backend's engine (wow_orin_sim.warp_engine.WarpEngine)."""
+
+    def advance(self, targets: torch.Tensor) -> None: ...
+
+    def read_tensors(self) -> dict[str, torch.Tensor]: ...
+
+    def state_finite_tensor(self) -> torch.Tensor: ...
+
+
 class SerlEnv(VecEnv):
     """Batched locomotion of one robot kind (Wow Orin by default) for PPO (teacher) and
     distillation (student): rsl_rl's VecEnv over the batched engine (EnvConfig.backend). The
-    MDP terms run on the CPU; the tensors it hands the learner are on `EnvConfig.device`."""
+    MDP's arrays below are numpy (mujoco backend) or tensors on `EnvConfig.device` (warp);
+    `wow_orin_policy.arrays.to_numpy` gives a host copy of either."""
 
     cfg: EnvConfig
     task: TaskConfig
@@ -92,11 +114,11 @@ class SerlEnv(VecEnv):
     episode_length_buf: torch.Tensor
     device: str
     dt: float
-    last_action: np.ndarray  # (N, nu) the previous step's clipped actions
-    command: np.ndarray  # (N, 3) vx, vy, yaw rate
-    push_timer: np.ndarray  # (N,) s left of the push state's window
-    reward_sum: np.ndarray  # (N,) accumulated reward since `begin_fitness` (GA fitness)
-    terminated: np.ndarray  # (N,) bool, the last step's falls
+    last_action: Array  # (N, nu) the previous step's clipped actions
+    command: Array  # (N, 3) vx, vy, yaw rate
+    push_timer: Array  # (N,) s left of the push state's window
+    reward_sum: Array  # (N,) float64, accumulated reward since `begin_fitness` (GA fitness)
+    terminated: Array  # (N,) bool, the last step's falls
     global_step: int
     fixed_command: np.ndarray | None
 
@@ -122,23 +144,28 @@ class SerlEnv(VecEnv):
             seed=seed, robot=spec,
         )
         self.num_actions = self.engine.nu
+        self._on_device = cfg.backend == "warp"
+        self._xp: Ops = TorchOps(cfg.device) if self._on_device else NUMPY
+        xp = self._xp
+        self._params: dict[str, Array] | None = None  # device copies of ENGINE_PARAMS (warp)
         self.dt = cfg.control_dt
         self.max_episode_length = int(round(task.episode_length_s / self.dt))
         self._weight_n = 9.81 * spec.nominal_mass_kg  # the critic's foot-force scale: the robot's weight
         self._height_offset = robot_rules.target_height_offset(spec)
         self._torque_unit = robot_rules.torque_unit(spec)
-        self._lower = np.array([j.lower for j in spec.joints])
-        self._upper = np.array([j.upper for j in spec.joints])
-        self._hip_idx = np.array([i for i, j in enumerate(spec.joints) if j.kind in ("hip_roll", "hip_yaw")])
+        self._lower = xp.asarray(np.array([j.lower for j in spec.joints]))
+        self._upper = xp.asarray(np.array([j.upper for j in spec.joints]))
+        hips = [i for i, j in enumerate(spec.joints) if j.kind in ("hip_roll", "hip_yaw")]
+        self._hip_idx = xp.asarray(np.array(hips))
         self.seed(seed)
-        self.episode_length_buf = torch.zeros(n, dtype=torch.long)
-        self.last_action = np.zeros((n, self.num_actions))
-        self.command = np.zeros((n, 3))
-        self.push_timer = np.zeros(n)
-        self.reward_sum = np.zeros(n)
-        self.terminated = np.zeros(n, dtype=bool)
-        self._episode_sums: dict[str, np.ndarray] = {k: np.zeros(n) for k in task.weights}
-        self._target_height = np.zeros(n)
+        self.episode_length_buf = torch.zeros(n, dtype=torch.long, device=cfg.device if self._on_device else None)
+        self.last_action = xp.zeros((n, self.num_actions))
+        self.command = xp.zeros((n, 3))
+        self.push_timer = xp.zeros(n)
+        self.reward_sum = xp.zeros(n, dtype=xp.float64)
+        self.terminated = xp.zeros(n, dtype=xp.bool_)
+        self._episode_sums: dict[str, Array] = {k: xp.zeros(n, dtype=xp.float64) for k in task.weights}
+        self._target_height = xp.zeros(n)
         self.global_step = 0
         self.fixed_command: np.ndarray | None = None
         self.reset_all()
@@ -161,7 +188,10 @@ class SerlEnv(VecEnv):
         """Re-seed every random stream (commands, noise, DR, pushes): the GA restarts each
         evolution iteration from a seed so a resumed run equals an uninterrupted one."""
         self._cmd_rng = np.random.default_rng([seed, 10])
-        self._noise_rng = np.random.default_rng([seed, 11])
+        self._noise_rng: np.random.Generator | torch.Generator = np.random.default_rng([seed, 11])
+        if self._on_device:  # the observation noise is drawn where the observations are
+            state = int(np.random.SeedSequence([seed, 11]).generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
+            self._noise_rng = torch.Generator(device=self.cfg.device).manual_seed(state)
         self.engine.seed(seed)
 
     def reset_all(self) -> None:
@@ -179,7 +209,7 @@ class SerlEnv(VecEnv):
 
     def individual_rewards(self) -> np.ndarray:
         """Accumulated reward per individual (mean over its replicas)."""
-        return self.reward_sum.reshape(-1, self.cfg.envs_per_individual).mean(axis=1)
+        return to_numpy(self.reward_sum).reshape(-1, self.cfg.envs_per_individual).mean(axis=1)
 
     # -- commands --------------------------------------------------------------------------
     def resample_commands(self) -> None:
@@ -195,7 +225,7 @@ class SerlEnv(VecEnv):
             cmd[u(0, 1, (r, 3)) < c.axis_zero_prob] = 0.0
         if self.fixed_command is not None:
             cmd[:] = self.fixed_command
-        self.command[:] = cmd if per_robot else np.tile(cmd, (self.num_envs // r, 1))
+        self.command[:] = self._xp.asarray(cmd if per_robot else np.tile(cmd, (self.num_envs // r, 1)))
 
     def fix_command(self, command: np.ndarray | None) -> None:
         """Hold every env at this command, no resampling (evaluation); None resumes sampling."""
@@ -203,55 +233,103 @@ class SerlEnv(VecEnv):
         if command is None:
             self.resample_commands()
         else:
-            self.command[:] = np.broadcast_to(np.asarray(command, dtype=np.float64), self.command.shape)
+            self.command[:] = self._xp.asarray(np.broadcast_to(np.asarray(command, dtype=np.float64),
+                                                               tuple(self.command.shape)))
+
+    # -- the MDP's arrays ------------------------------------------------------------------
+    def _engine_params(self) -> dict[str, Array]:
+        """ENGINE_PARAMS as the MDP's arrays: the engine's own numpy arrays, or device copies
+        made again only when they can have changed (a reset, a new population, a push)."""
+        e = self.engine
+        if not self._on_device:
+            return {k: getattr(e, k) for k in ENGINE_PARAMS}
+        if self._params is None or e.push_active.any():
+            self._params = {k: self._xp.asarray(getattr(e, k)) for k in ENGINE_PARAMS}
+        return self._params
+
+    def _device_engine(self) -> DeviceEngine:
+        return cast(DeviceEngine, self.engine)
+
+    def _read(self) -> Readouts:
+        """The readouts: numpy from the engine, or (warp) its device tensors under the same names."""
+        if not self._on_device:
+            return self.engine.read()
+        return Readouts(**cast(dict[str, Any], self._device_engine().read_tensors()))
+
+    def _finite(self) -> Array:
+        return self._device_engine().state_finite_tensor() if self._on_device else self.engine.state_finite()
+
+    def _steps(self) -> Array:
+        """Control steps into each episode (episode_length_buf) as the MDP's array."""
+        return self.episode_length_buf if self._on_device else self.episode_length_buf.numpy()
+
+    def _tensor(self, x: Array) -> torch.Tensor:
+        """An MDP array as the tensor handed to the learner (a device tensor is passed as is)."""
+        return x if isinstance(x, torch.Tensor) else torch.from_numpy(x).to(self.device)
 
     # -- rsl_rl contract -------------------------------------------------------------------
     def _reset(self, ids: np.ndarray) -> None:
         if len(ids) == 0:
             return
         self.engine.reset(ids)
-        self.last_action[ids] = 0.0
-        self.push_timer[ids] = 0.0
-        self.episode_length_buf[torch.as_tensor(ids)] = 0
-        self._target_height[ids] = self.engine.home_base_height[ids] - self._height_offset
+        ix = self._xp.index(ids)
+        self.last_action[ix] = 0.0
+        self.push_timer[ix] = 0.0
+        self.episode_length_buf[torch.as_tensor(ids, device=self.episode_length_buf.device)] = 0
+        self._target_height[ix] = self._xp.asarray(self.engine.home_base_height[ids] - self._height_offset)
+        self._params = None
 
-    def _phase(self) -> np.ndarray:
-        t = self.episode_length_buf.numpy() * self.dt
+    def _phase(self) -> Array:
+        t = self._steps() * self.dt
         return (t / self.cfg.observation.gait_period_s) % 1.0
 
     def get_observations(self) -> TensorDict:
-        r = self.engine.read()
-        e = self.engine
+        return self._observations(self._read())
+
+    def _observations(self, r: Readouts) -> TensorDict:
+        p = self._engine_params()
         noise = self._noise_rng if self.cfg.observation_noise else None
-        policy = obs_lib.from_readouts(self.cfg.observation, r, self.command, e.default_pose,
+        policy = obs_lib.from_readouts(self.cfg.observation, r, self.command, p["default_pose"],
                                        self.last_action, self._phase(), noise)
         inputs = ObservationInputs(
             base_lin_vel_body=r.base_lin_vel_body, base_height=r.base_pos[:, 2], target_height=self._target_height,
-            friction=e.friction, added_mass=e.added_mass, motor_strength=e.motor_strength, last_push=e.last_push,
-            push_active=self.push_timer > 0, designs=e.designs, foot_force=r.foot_force, foot_z=r.foot_pos[:, :, 2],
-            weight_n=self._weight_n)
+            friction=p["friction"], added_mass=p["added_mass"], motor_strength=p["motor_strength"],
+            last_push=p["last_push"], push_active=self.push_timer > 0, designs=p["designs"], foot_force=r.foot_force,
+            foot_z=r.foot_pos[:, :, 2], weight_n=self._weight_n)
         return TensorDict({
-            "policy": torch.from_numpy(policy),
-            "privileged": torch.from_numpy(observation_group(PRIVILEGED_TERMS, self.task.privileged, inputs)),
-            "critic": torch.from_numpy(observation_group(CRITIC_TERMS, self.task.critic, inputs)),
+            "policy": self._tensor(policy),
+            "privileged": self._tensor(observation_group(PRIVILEGED_TERMS, self.task.privileged, inputs)),
+            "critic": self._tensor(observation_group(CRITIC_TERMS, self.task.critic, inputs)),
         }, batch_size=[self.num_envs], device=self.device)
 
     def targets(self, actions: np.ndarray) -> np.ndarray:
         a = np.clip(actions, -self.task.action_clip, self.task.action_clip)
         return self.engine.default_pose + self.task.action_scale * a
 
-    def _actions(self, actions: torch.Tensor) -> np.ndarray:
-        """The policy's actions as a fresh float64 array (it becomes `last_action`): NaN -> 0,
-        clipped, in place (one copy from the tensor, no temporaries)."""
+    def _actions(self, actions: torch.Tensor) -> Array:
+        """The policy's actions as a fresh array (it becomes `last_action`): NaN -> 0, clipped,
+        in place. numpy float64 (one copy from the tensor, no temporaries), or a float32 tensor
+        on the device."""
+        clip = self.task.action_clip
+        if self._on_device:
+            a_t = torch.nan_to_num(actions.detach().to(device=self.device, dtype=torch.float32), nan=0.0)
+            return a_t.clamp_(-clip, clip)
         a = np.array(actions.detach().cpu().numpy(), dtype=np.float64)
         np.nan_to_num(a, copy=False, nan=0.0)
-        return np.clip(a, -self.task.action_clip, self.task.action_clip, out=a)
+        return np.clip(a, -clip, clip, out=a)
+
+    def _advance(self, targets: Array) -> Readouts:
+        """One control period: the readouts after it (numpy, or device tensors on warp)."""
+        if not self._on_device:
+            return self.engine.step(targets)
+        self._device_engine().advance(targets)
+        return self._read()
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict[str, Any]]:
         a = self._actions(actions)
         targets = self.task.action_scale * a
-        targets += self.engine.default_pose  # = targets(a), `a` already clipped
-        r = self.engine.step(targets)
+        targets += self._engine_params()["default_pose"]  # = targets(a), `a` already clipped
+        r = self._advance(targets)
         self.global_step += 1
         self.episode_length_buf += 1
         all_ids = np.arange(self.num_envs)
@@ -260,36 +338,47 @@ class SerlEnv(VecEnv):
             run_events(self.task.events, "interval", self, all_ids)
 
         ends = compute_terminations(self.task.terminations, TerminationInputs(
-            finite=self.engine.state_finite(), base_height=r.base_pos[:, 2],
+            finite=self._finite(), base_height=r.base_pos[:, 2],
             standing_height=self._target_height + self._height_offset, gravity=r.projected_gravity,
             height_ratio=self.task.termination_height_ratio, gravity_z=self.task.termination_gravity_z))
-        terminated = any_terminated(ends, self.num_envs)
-        time_outs = self.episode_length_buf.numpy() >= self.max_episode_length
+        terminated = any_terminated(ends, self.num_envs, like=r.base_pos)
+        time_outs = self._steps() >= self.max_episode_length
         reward = self._reward(r, a, terminated)
         self.last_action = a
 
         dones = terminated | time_outs
-        extras: dict[str, Any] = {"time_outs": torch.from_numpy(time_outs & ~terminated).to(self.device)}
-        done_ids = np.flatnonzero(dones)
+        extras: dict[str, Any] = {"time_outs": self._tensor(time_outs & ~terminated).to(self.device)}
+        done_ids = np.flatnonzero(to_numpy(dones))  # the host's one look per step (which robots reset)
         if len(done_ids):
-            ep = {f"rew_{k}": float(np.mean(v[done_ids])) for k, v in self._episode_sums.items()}
-            ep["fall_rate"] = float(np.mean(terminated[done_ids]))
-            ep |= {f"term_{k}": float(np.mean(v[done_ids])) for k, v in ends.items()}
-            extras["episode"] = ep
+            extras["episode"] = self._episode_log(done_ids, terminated, ends)
+            ix = self._xp.index(done_ids)
             for v in self._episode_sums.values():
-                v[done_ids] = 0.0
+                v[ix] = 0.0
             run_events(self.task.events, "reset", self, done_ids)
             self._reset(done_ids)
         self.terminated = terminated
-        obs = self.get_observations()
-        return (obs, torch.from_numpy(reward.astype(np.float32)).to(self.device),
-                torch.from_numpy(dones).to(self.device), extras)
+        obs = self._observations(self._read() if len(done_ids) else r)
+        xp = self._xp
+        return (obs, self._tensor(xp.astype(reward, xp.float32)).to(self.device),
+                self._tensor(dones).to(self.device), extras)
 
-    def _reward(self, r: Readouts, a: np.ndarray, terminated: np.ndarray) -> np.ndarray:
+    def _episode_log(self, done_ids: np.ndarray, terminated: Array, ends: dict[str, Array]) -> dict[str, float]:
+        """Means over the episodes that ended: each reward term's sum, the fall rate and each
+        termination term's rate (on the device: one transfer for all of them)."""
+        names = [f"rew_{k}" for k in self._episode_sums] + ["fall_rate"] + [f"term_{k}" for k in ends]
+        columns = [*self._episode_sums.values(), terminated, *ends.values()]
+        if not self._on_device:
+            return {k: float(np.mean(v[done_ids])) for k, v in zip(names, columns, strict=True)}
+        ix = self._xp.index(done_ids)
+        means = torch.stack([v[ix].to(torch.float64) for v in columns]).mean(dim=1)
+        return dict(zip(names, means.tolist(), strict=True))
+
+    def _reward(self, r: Readouts, a: Array, terminated: Array) -> Array:
         """This step's reward (the task's weighted terms, summed in order), added to the episode
         sums and the GA's fitness sum."""
+        xp = self._xp
         phase = self._phase()
-        stance = np.stack([phase < self.task.stance_fraction,
+        stance = xp.stack([phase < self.task.stance_fraction,
                            ((phase + 0.5) % 1.0) < self.task.stance_fraction], axis=1)
         inputs = RewardInputs(
             command=self.command, lin_vel_body=r.base_lin_vel_body, ang_vel_body=r.base_ang_vel_body,
@@ -298,17 +387,17 @@ class SerlEnv(VecEnv):
             joint_torque=r.joint_torque if self._torque_unit == 1.0 else r.joint_torque / self._torque_unit,
             joint_power=r.joint_power, action=a, last_action=self.last_action,
             lower=self._lower, upper=self._upper, foot_z=r.foot_pos[:, :, 2], foot_force=r.foot_force,
-            foot_speed_xy=np.linalg.norm(r.foot_vel[:, :, :2], axis=2), stance=stance,
+            foot_speed_xy=xp.norm(r.foot_vel[:, :, :2], axis=2), stance=stance,
             terminated=terminated, hip_idx=self._hip_idx, sigma=self.task.tracking_sigma,
             swing_height=self.task.swing_height_m,
         )
         terms = compute_rewards(self.task.weights, inputs, self.dt)
-        reward = np.zeros(self.num_envs)
+        reward = xp.zeros(self.num_envs)
         for k, v in terms.items():  # term by term, in order: the same sum as np.sum over the stack
             reward += v
             self._episode_sums[k] += v
         if self.task.only_positive_rewards:
-            np.maximum(reward, 0.0, out=reward)
-        np.nan_to_num(reward, copy=False, nan=0.0)
+            xp.maximum_(reward, 0.0)
+        xp.nan_to_zero_(reward)
         self.reward_sum += reward
         return reward

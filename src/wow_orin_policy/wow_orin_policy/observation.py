@@ -12,10 +12,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
 from wow_orin_description import load_robot
+from wow_orin_policy.arrays import Array, namespace
 
 
 def terms(num_joints: int) -> tuple[tuple[str, int], ...]:
@@ -103,52 +105,55 @@ def _finite_number(v) -> bool:
     return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
 
 
-def gravity_from_quat(quat: np.ndarray) -> np.ndarray:
+def gravity_from_quat(quat: Array) -> Array:
     """Unit gravity in the body frame from (N, 4) w x y z orientation: R^T (0, 0, -1)."""
     w, x, y, z = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
-    return -np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=1)
+    return -namespace(quat).stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=1)
 
 
-def gait_clock(phase: np.ndarray) -> np.ndarray:
+def gait_clock(phase: Array) -> Array:
     """(N,) phase in [0, 1) of the left leg -> (N, 2) sin/cos."""
-    a = 2.0 * np.pi * phase
-    return np.stack([np.sin(a), np.cos(a)], axis=1)
+    xp = namespace(phase)
+    a = 2.0 * xp.pi * phase
+    return xp.stack([xp.sin(a), xp.cos(a)], axis=1)
 
 
-def build(cfg: ObservationConfig, ang_vel: np.ndarray, quat: np.ndarray, command: np.ndarray,
-          joint_pos: np.ndarray, joint_vel: np.ndarray, default_pose: np.ndarray,
-          last_action: np.ndarray, phase: np.ndarray,
-          rng: np.random.Generator | None = None) -> np.ndarray:
+def build(cfg: ObservationConfig, ang_vel: Array, quat: Array, command: Array,
+          joint_pos: Array, joint_vel: Array, default_pose: Array,
+          last_action: Array, phase: Array,
+          rng: np.random.Generator | Any = None) -> Array:
     """The (N, obs_dim(n)) float32 observation (Wow Orin: 38). `rng` adds the configured noise
-    (training only)."""
-    ang_vel, quat = np.atleast_2d(ang_vel), np.atleast_2d(quat)
-    joint_pos, joint_vel = np.atleast_2d(joint_pos), np.atleast_2d(joint_vel)
+    (training only). numpy arrays in (the robot, the C MuJoCo env), a numpy array out; torch
+    tensors in (the GPU env; `rng` a torch.Generator on their device), a tensor out."""
+    xp = namespace(ang_vel)
+    ang_vel, quat = xp.atleast_2d(ang_vel), xp.atleast_2d(quat)
+    joint_pos, joint_vel = xp.atleast_2d(joint_pos), xp.atleast_2d(joint_vel)
     gravity = gravity_from_quat(quat)
-    dq = joint_pos - np.atleast_2d(default_pose)
+    dq = joint_pos - xp.atleast_2d(default_pose)
     qd = joint_vel
     if rng is not None:
         n = len(ang_vel)
-        ang_vel = ang_vel + rng.uniform(-1, 1, (n, 3)) * cfg.noise_ang_vel
-        gravity = gravity + rng.uniform(-1, 1, (n, 3)) * cfg.noise_gravity
-        dq = dq + rng.uniform(-1, 1, dq.shape) * cfg.noise_joint_pos
-        qd = qd + rng.uniform(-1, 1, qd.shape) * cfg.noise_joint_vel
+        ang_vel = ang_vel + xp.uniform(rng, (n, 3)) * cfg.noise_ang_vel
+        gravity = gravity + xp.uniform(rng, (n, 3)) * cfg.noise_gravity
+        dq = dq + xp.uniform(rng, tuple(dq.shape)) * cfg.noise_joint_pos
+        qd = qd + xp.uniform(rng, tuple(qd.shape)) * cfg.noise_joint_vel
     parts = (
         ang_vel * cfg.ang_vel_scale,
         gravity,
-        np.atleast_2d(command) * np.asarray(cfg.command_scale),
+        xp.atleast_2d(command) * xp.asarray(cfg.command_scale),
         dq * cfg.joint_pos_scale,
         qd * cfg.joint_vel_scale,
-        np.atleast_2d(last_action),
-        gait_clock(np.atleast_1d(phase)),
+        xp.atleast_2d(last_action),
+        gait_clock(xp.atleast_1d(phase)),
     )
     n = len(ang_vel)
-    return np.concatenate([np.broadcast_to(p, (n, p.shape[-1])) for p in parts], axis=1).astype(np.float32)
+    return xp.astype(xp.concatenate([xp.broadcast_to(p, (n, p.shape[-1])) for p in parts], axis=1), xp.float32)
 
 
-def from_readouts(cfg: ObservationConfig, readouts, command: np.ndarray, default_pose: np.ndarray,
-                  last_action: np.ndarray, phase: np.ndarray,
-                  rng: np.random.Generator | None = None) -> np.ndarray:
-    """From the batched engine's readouts: the IMU's gyro and orientation, the joints."""
+def from_readouts(cfg: ObservationConfig, readouts, command: Array, default_pose: Array,
+                  last_action: Array, phase: Array, rng: np.random.Generator | Any = None) -> Array:
+    """From the batched engine's readouts (numpy arrays, or the Warp engine's device tensors):
+    the IMU's gyro and orientation, the joints."""
     return build(cfg, readouts.base_ang_vel_body, readouts.imu_quat, command, readouts.joint_pos,
                  readouts.joint_vel, default_pose, last_action, phase, rng)
 

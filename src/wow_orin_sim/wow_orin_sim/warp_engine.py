@@ -215,8 +215,12 @@ class WarpEngine(BatchedEngine):
         return torch.cat([v.time[:, None], v.qpos, v.qvel], dim=1).double().cpu().numpy()
 
     def state_finite(self) -> np.ndarray:
+        return self.state_finite_tensor().cpu().numpy()
+
+    def state_finite_tensor(self) -> torch.Tensor:
+        """(N,) bool on the device: the robot's state has no NaN/inf."""
         v = self._v
-        return (torch.isfinite(v.qpos).all(1) & torch.isfinite(v.qvel).all(1)).cpu().numpy()
+        return torch.isfinite(v.qpos).all(1) & torch.isfinite(v.qvel).all(1)
 
     def overflowed(self) -> np.ndarray:
         """(N,) MuJoCo Warp's overflow bits of each world since its data was made (0: none)."""
@@ -254,8 +258,14 @@ class WarpEngine(BatchedEngine):
                 wp.synchronize_stream(self._wp_device.stream)
 
     def step(self, targets: np.ndarray | torch.Tensor) -> Readouts:
+        """`advance`, then the readouts as numpy arrays (`read`)."""
+        self.advance(targets)
+        return self.read()
+
+    def advance(self, targets: np.ndarray | torch.Tensor) -> None:
         """Advance every robot one control period with joint position targets (N, nu), a numpy
-        array or a tensor (on the device: no copy)."""
+        array or a tensor (on the device: no copy); no readouts are made (`read_tensors` gives
+        them on the device)."""
         self._flush_models()
         t = targets if isinstance(targets, torch.Tensor) else torch.from_numpy(np.asarray(targets))
         self._v.ctrl.copy_(t)
@@ -270,7 +280,6 @@ class WarpEngine(BatchedEngine):
         self.step_count += 1
         self._readouts = None
         self._scheduled_pushes()
-        return self.read()
 
     # -- readouts ---------------------------------------------------------------------------
     def read_tensors(self) -> dict[str, torch.Tensor]:

@@ -9,12 +9,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from serl_codesign.tasks.events import DEFAULT_EVENTS, EVENT_TERMS
 from serl_codesign.tasks.observations import CRITIC_TERMS, DEFAULT_CRITIC, DEFAULT_PRIVILEGED, PRIVILEGED_TERMS
 from serl_codesign.tasks.terminations import DEFAULT_TERMINATIONS, TERMINATION_TERMS
 from wow_orin_description.falls import FALL
+from wow_orin_policy.arrays import Array, namespace
 
 
 @dataclass(frozen=True)
@@ -79,39 +78,41 @@ class TaskConfig:
 
 @dataclass
 class RewardInputs:
-    """What the reward terms read, all (N, ...) numpy arrays."""
+    """What the reward terms read: all (N, ...) numpy arrays (float64), or all torch tensors
+    on one device (float32); a term gives its result in the same kind (wow_orin_policy.arrays)."""
 
-    command: np.ndarray
-    lin_vel_body: np.ndarray
-    ang_vel_body: np.ndarray
-    gravity: np.ndarray
-    base_height: np.ndarray
-    target_height: np.ndarray
-    joint_pos: np.ndarray
-    joint_vel: np.ndarray
-    joint_torque: np.ndarray
-    joint_power: np.ndarray
-    action: np.ndarray
-    last_action: np.ndarray
-    lower: np.ndarray
-    upper: np.ndarray
-    foot_z: np.ndarray  # (N, 2)
-    foot_force: np.ndarray  # (N, 2)
-    foot_speed_xy: np.ndarray  # (N, 2)
-    stance: np.ndarray  # (N, 2) bool, gait clock says this foot should be on the ground
-    terminated: np.ndarray  # (N,) bool
-    hip_idx: np.ndarray  # indices of hip roll/yaw joints
+    command: Array
+    lin_vel_body: Array
+    ang_vel_body: Array
+    gravity: Array
+    base_height: Array
+    target_height: Array
+    joint_pos: Array
+    joint_vel: Array
+    joint_torque: Array
+    joint_power: Array
+    action: Array
+    last_action: Array
+    lower: Array
+    upper: Array
+    foot_z: Array  # (N, 2)
+    foot_force: Array  # (N, 2)
+    foot_speed_xy: Array  # (N, 2)
+    stance: Array  # (N, 2) bool, gait clock says this foot should be on the ground
+    terminated: Array  # (N,) bool
+    hip_idx: Array  # indices of hip roll/yaw joints
     sigma: float
     swing_height: float
 
 
-def _track_lin(r: RewardInputs) -> np.ndarray:
-    err = np.sum((r.command[:, :2] - r.lin_vel_body[:, :2]) ** 2, axis=1)
-    return np.exp(-err / r.sigma)
+def _track_lin(r: RewardInputs) -> Array:
+    xp = namespace(r.command)
+    err = xp.sum((r.command[:, :2] - r.lin_vel_body[:, :2]) ** 2, axis=1)
+    return xp.exp(-err / r.sigma)
 
 
-def _track_ang(r: RewardInputs) -> np.ndarray:
-    return np.exp(-((r.command[:, 2] - r.ang_vel_body[:, 2]) ** 2) / r.sigma)
+def _track_ang(r: RewardInputs) -> Array:
+    return namespace(r.command).exp(-((r.command[:, 2] - r.ang_vel_body[:, 2]) ** 2) / r.sigma)
 
 
 # max_velocity's forward-speed reward is clipped here, the same for every robot, only against
@@ -122,28 +123,46 @@ def _track_ang(r: RewardInputs) -> np.ndarray:
 FORWARD_SPEED_CLIP_MPS = (-1.0, 8.0)
 
 
-def _forward(r: RewardInputs) -> np.ndarray:
-    return np.clip(r.lin_vel_body[:, 0], *FORWARD_SPEED_CLIP_MPS)
+def _forward(r: RewardInputs) -> Array:
+    return namespace(r.lin_vel_body).clip(r.lin_vel_body[:, 0], *FORWARD_SPEED_CLIP_MPS)
 
 
-def _lateral(r: RewardInputs) -> np.ndarray:
+def _lateral(r: RewardInputs) -> Array:
     return r.lin_vel_body[:, 1] ** 2
 
 
-def _contact(r: RewardInputs) -> np.ndarray:
+def _contact(r: RewardInputs) -> Array:
+    xp = namespace(r.foot_force)
     in_contact = r.foot_force > 1.0
-    return np.sum(in_contact == r.stance, axis=1).astype(np.float64)
+    return xp.astype(xp.sum(in_contact == r.stance, axis=1), xp.real)
 
 
-def _swing(r: RewardInputs) -> np.ndarray:
+def _swing(r: RewardInputs) -> Array:
     swing = ~r.stance & (r.foot_force <= 1.0)
-    return np.sum(((r.foot_z - r.swing_height) ** 2) * swing, axis=1)
+    return namespace(r.foot_z).sum(((r.foot_z - r.swing_height) ** 2) * swing, axis=1)
 
 
-def _limits(r: RewardInputs) -> np.ndarray:
+def _limits(r: RewardInputs) -> Array:
+    xp = namespace(r.joint_pos)
     margin = 0.05 * (r.upper - r.lower)
-    out = np.clip(r.lower + margin - r.joint_pos, 0, None) + np.clip(r.joint_pos - (r.upper - margin), 0, None)
-    return np.sum(out, axis=1)
+    out = xp.clip(r.lower + margin - r.joint_pos, 0, None) + xp.clip(r.joint_pos - (r.upper - margin), 0, None)
+    return xp.sum(out, axis=1)
+
+
+def _sum_sq(x: Array) -> Array:
+    """Row sums of squares."""
+    return namespace(x).sum(x**2, axis=1)
+
+
+def _sum_abs(x: Array) -> Array:
+    xp = namespace(x)
+    return xp.sum(xp.abs(x), axis=1)
+
+
+def _as_real(x: Array) -> Array:
+    """A bool array as the path's floats (0.0 / 1.0)."""
+    xp = namespace(x)
+    return xp.astype(x, xp.real)
 
 
 REWARD_TERMS = {
@@ -152,23 +171,23 @@ REWARD_TERMS = {
     "forward_velocity": _forward,
     "lateral_velocity": _lateral,
     "lin_vel_z": lambda r: r.lin_vel_body[:, 2] ** 2,
-    "ang_vel_xy": lambda r: np.sum(r.ang_vel_body[:, :2] ** 2, axis=1),
-    "orientation": lambda r: np.sum(r.gravity[:, :2] ** 2, axis=1),
+    "ang_vel_xy": lambda r: _sum_sq(r.ang_vel_body[:, :2]),
+    "orientation": lambda r: _sum_sq(r.gravity[:, :2]),
     "base_height": lambda r: (r.base_height - r.target_height) ** 2,
-    "torques": lambda r: np.sum(r.joint_torque**2, axis=1),
-    "energy": lambda r: np.sum(np.abs(r.joint_power), axis=1),
-    "dof_vel": lambda r: np.sum(r.joint_vel**2, axis=1),
-    "action_rate": lambda r: np.sum((r.action - r.last_action) ** 2, axis=1),
+    "torques": lambda r: _sum_sq(r.joint_torque),
+    "energy": lambda r: _sum_abs(r.joint_power),
+    "dof_vel": lambda r: _sum_sq(r.joint_vel),
+    "action_rate": lambda r: _sum_sq(r.action - r.last_action),
     "dof_pos_limits": _limits,
-    "hip_pos": lambda r: np.sum(r.joint_pos[:, r.hip_idx] ** 2, axis=1),
+    "hip_pos": lambda r: _sum_sq(r.joint_pos[:, r.hip_idx]),
     "contact": _contact,
     "feet_swing_height": _swing,
-    "feet_slip": lambda r: np.sum(r.foot_speed_xy**2 * (r.foot_force > 1.0), axis=1),
-    "alive": lambda r: np.ones(len(r.base_height)),
-    "termination": lambda r: r.terminated.astype(np.float64),
+    "feet_slip": lambda r: namespace(r.foot_force).sum(r.foot_speed_xy**2 * (r.foot_force > 1.0), axis=1),
+    "alive": lambda r: namespace(r.base_height).ones_like(r.base_height),
+    "termination": lambda r: _as_real(r.terminated),
 }
 
 
-def compute_rewards(weights: dict[str, float], inputs: RewardInputs, dt: float) -> dict[str, np.ndarray]:
+def compute_rewards(weights: dict[str, float], inputs: RewardInputs, dt: float) -> dict[str, Array]:
     """Each weighted term (already × weight × dt), keyed by term name."""
     return {k: REWARD_TERMS[k](inputs) * (w * dt) for k, w in weights.items() if w != 0.0}

@@ -9,6 +9,8 @@
 - `interval`: every `TaskConfig.commands.resample_s` and at a full reset (the velocity
   commands, one draw per replica index or per robot, `EnvConfig.commands`).
 
+The draws stay on the host (numpy streams: the same numbers on every backend); what they
+change reaches the env's arrays (numpy, or torch tensors on its device) through the env.
 A task names the events it uses (`TaskConfig.events`); one it leaves out does not happen (no
 randomisation, no pushes, or the commands of the first draw held)."""
 
@@ -20,6 +22,8 @@ from typing import Literal, Protocol
 
 import numpy as np
 
+from wow_orin_policy.arrays import Array, namespace
+
 PUSH_STATE_S = 0.5  # how long after a push the privileged push state shows it
 
 
@@ -27,7 +31,7 @@ class EventTarget(Protocol):
     """What the event terms act on (SerlEnv)."""
 
     dt: float
-    push_timer: np.ndarray
+    push_timer: Array  # (N,) numpy or a tensor on the env's device
 
     @property
     def engine(self): ...
@@ -50,9 +54,12 @@ def _randomize_physics(env: EventTarget, ids: np.ndarray) -> None:
 
 def _push_state(env: EventTarget, ids: np.ndarray) -> None:
     timer = env.push_timer
+    xp = namespace(timer)
     timer -= env.dt
-    np.maximum(timer, 0.0, out=timer)
-    timer[env.engine.push_active] = PUSH_STATE_S
+    xp.maximum_(timer, 0.0)
+    pushed = env.engine.push_active  # host bools: the engine schedules the pushes
+    if pushed.any():  # (an upload only on a push's step)
+        timer[xp.asarray(pushed)] = PUSH_STATE_S
 
 
 def _resample_commands(env: EventTarget, ids: np.ndarray) -> None:
