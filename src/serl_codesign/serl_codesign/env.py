@@ -260,8 +260,10 @@ class SerlEnv(VecEnv):
         return self._device_engine().state_finite_tensor() if self._on_device else self.engine.state_finite()
 
     def _steps(self) -> Array:
-        """Control steps into each episode (episode_length_buf) as the MDP's array."""
-        return self.episode_length_buf if self._on_device else self.episode_length_buf.numpy()
+        """Control steps into each episode (episode_length_buf) as the MDP's array. On the
+        device as float64, so that the gait clock (and the stance flags at a phase boundary)
+        come out the same as numpy's (a float32 phase flips stance at exact boundaries)."""
+        return self.episode_length_buf.double() if self._on_device else self.episode_length_buf.numpy()
 
     def _tensor(self, x: Array) -> torch.Tensor:
         """An MDP array as the tensor handed to the learner (a device tensor is passed as is)."""

@@ -10,6 +10,7 @@ import numpy as np
 import torch
 
 from serl_codesign.env import SerlEnv
+from wow_orin_policy.arrays import to_numpy
 
 G = 9.81
 
@@ -76,33 +77,34 @@ def rollout(env: SerlEnv, policy, steps: int, settle_steps: int = 50) -> Rollout
             action = policy(obs)
             v_hat = getattr(policy, "velocity_estimate", None)
             if v_hat is not None:  # both scaled like the privileged velocity
-                d = (v_hat - obs["privileged"][:, :3]).numpy()[alive] / 2.0
+                d = (v_hat - obs["privileged"][:, :3]).cpu().numpy()[alive] / 2.0
                 est_sq += float((d**2).sum())
                 est_n += d.size
             obs, rew, dones, _ = env.step(action)
             if hasattr(policy, "reset"):
                 policy.reset(dones)
             r = env.engine.read()
-            reward += rew.numpy() * alive
-            alive &= ~env.terminated
+            reward += rew.cpu().numpy() * alive
+            alive &= ~to_numpy(env.terminated)
+            command = to_numpy(env.command)
             qd = np.abs(r.joint_vel[alive])
             over += (qd > limit).sum(axis=0)
             peak = np.maximum(peak, qd.max(axis=0, initial=0.0))
             samples += len(qd)
             if t >= settle_steps:
                 m = alive
-                err[m] += np.linalg.norm(r.base_lin_vel_body[m, :2] - env.command[m, :2], axis=1)
+                err[m] += np.linalg.norm(r.base_lin_vel_body[m, :2] - command[m, :2], axis=1)
                 vx[m] += heading_speed(r.base_quat[m], r.base_lin_vel_world[m])
                 power[m] += np.abs(r.joint_power[m]).sum(axis=1)
                 positive[m] += np.maximum(r.joint_power[m], 0.0).sum(axis=1)
-                yaw_err[m] += np.abs(r.base_ang_vel_body[m, 2] - env.command[m, 2])
+                yaw_err[m] += np.abs(r.base_ang_vel_body[m, 2] - command[m, 2])
                 speed_xy[m] += np.linalg.norm(r.base_lin_vel_world[m, :2], axis=1)
                 count[m] += 1
             x_last[alive] = r.base_pos[alive, 0]
     c = np.maximum(count, 1)
     rmse = float(np.sqrt(est_sq / est_n)) if est_n else None
     return RolloutStats(reward, ~alive, err / c, vx / c, power / c, x_last - x0, mean_positive_power=positive / c,
-                        reward_with_resets=env.reward_sum.copy(), velocity_rmse=rmse,
+                        reward_with_resets=to_numpy(env.reward_sum).copy(), velocity_rmse=rmse,
                         speed_over=over, speed_samples=samples, speed_peak=peak,
                         yaw_rate_error=yaw_err / c, mean_speed_xy=speed_xy / c)
 

@@ -25,6 +25,7 @@ from serl_codesign.ga import HISTORY_FIELDS, GeneticAlgorithm, design_spread, ge
 from serl_codesign.presets import Preset
 from serl_codesign.runfiles import BUILD_ERRORS, RunFileError, describe_error, evolve_checkpoint, read_json
 from serl_codesign.tasks import make_task
+from wow_orin_policy.arrays import to_numpy
 from wow_orin_runtime.command import held, progress
 
 
@@ -180,7 +181,7 @@ def train_chunk(run: Run, population: np.ndarray, log) -> tuple[np.ndarray, np.n
     run.env.set_population(population)
     run.env.begin_fitness()
     run.runner.learn_quietly(run.preset.iterations_per_evolution, log)
-    return run.env.individual_rewards(), run.env.reward_sum.reshape(len(population), -1)
+    return run.env.individual_rewards(), to_numpy(run.env.reward_sum).reshape(len(population), -1)
 
 
 def history_row(run: Run, phase: str, population: np.ndarray, rewards: np.ndarray, noise: dict | None) -> dict:

@@ -135,7 +135,9 @@ class TorchOps:
 
 
 NUMPY = NumpyOps()
-Ops = NumpyOps | TorchOps
+# A NumpyOps or a TorchOps; typed Any, as Array is: each one's functions take and give its own
+# kind, which the callers' annotations (Array) cannot tell apart.
+Ops = Any
 
 
 def namespace(x: Any) -> Ops:
