@@ -9,7 +9,8 @@ open-loop windows and the closed-loop behaviour by its statistics:
   replayed open loop on Warp. Errors: joint positions (rad), base position (m) and base
   orientation (rad), the maximum over the window;
 - rollout: the teacher in closed loop on each backend from the same reset for `ROLLOUT_S`, at
-  a forward command: mean episode return per step and fall rate per design.
+  a forward command, under the same observation noise (the host's numpy stream on both):
+  mean episode return per step and fall rate per design.
 
 Every design runs in one Warp model (one world per robot), so the Warp kernels are compiled
 once for all of them.
@@ -53,9 +54,10 @@ def paired_envs(run_dir: Path, replicas: int, randomized: bool, device: str = "c
     preset, task, _ = preset_of(run_dir)
     designs = np.repeat(np.asarray(DESIGNS, dtype=np.float64), replicas, axis=0)
 
-    def env(backend: str) -> SerlEnv:
+    def env(backend: str) -> SerlEnv:  # the same observation noise too (EnvConfig.host_noise)
         return make_env(preset, task, designs, seed=SEED, envs_per_individual=1, randomize=randomized,
-                        pushes="per_robot", backend=backend, device=device if backend == "warp" else "cpu")
+                        pushes="per_robot", backend=backend, device=device if backend == "warp" else "cpu",
+                        host_noise=True)
 
     return PairedEnvs(env("mujoco"), env("warp"), randomized)
 

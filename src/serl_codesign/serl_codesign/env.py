@@ -77,6 +77,10 @@ class EnvConfig:
     # `device` (cpu or cuda; the observations, rewards and the learner then live there too).
     backend: str = "mujoco"
     device: str = "cpu"
+    # warp: draw the observation noise on the host from the mujoco backend's numpy stream and
+    # upload it each step, instead of on the device (its own stream): to compare the two
+    # backends under the same noise (serl_codesign.backend_parity).
+    host_noise: bool = False
 
     def __post_init__(self) -> None:
         registry.check_name(self.robot)
@@ -189,7 +193,7 @@ class SerlEnv(VecEnv):
         evolution iteration from a seed so a resumed run equals an uninterrupted one."""
         self._cmd_rng = np.random.default_rng([seed, 10])
         self._noise_rng: np.random.Generator | torch.Generator = np.random.default_rng([seed, 11])
-        if self._on_device:  # the observation noise is drawn where the observations are
+        if self._on_device and not self.cfg.host_noise:  # drawn where the observations are
             state = int(np.random.SeedSequence([seed, 11]).generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
             self._noise_rng = torch.Generator(device=self.cfg.device).manual_seed(state)
         self.engine.seed(seed)

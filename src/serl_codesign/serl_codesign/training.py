@@ -83,20 +83,22 @@ def make_env(preset: Preset, task_name: str, designs: np.ndarray, seed: int, num
              envs_per_individual: int | None = None, randomize: bool = True,
              pushes: str = "shared", push_interval_s: float | None = None,
              fair_randomization: bool = False, robot: str = "wow_orin", commands: str = "shared",
-             pushes_on: bool = True, backend: str = "mujoco", device: str = "cpu") -> SerlEnv:
+             pushes_on: bool = True, backend: str = "mujoco", device: str = "cpu",
+             host_noise: bool = False) -> SerlEnv:
     """`push_interval_s` overrides the task's push interval (phase 2 trains on more pushes).
     `pushes_on=False`: kicks of zero size (the push clock and observations as with pushes).
     `fair_randomization`: replica k of every individual gets randomisation draw k, held until
     the env is re-seeded (the GA's fair rule); else each robot its own, redrawn at resets.
     `robot`: wow_orin_description.registry.ROBOTS (a run's `robot_of`). `commands`: EnvConfig.commands.
-    `backend`, `device`: the engine (EnvConfig.backend) and where it runs."""
+    `backend`, `device`: the engine (EnvConfig.backend) and where it runs; `host_noise`:
+    EnvConfig.host_noise."""
     from wow_orin_sim.config import RandomizationConfig
 
     r = envs_per_individual or preset.envs_per_individual
     n = num_envs or (len(designs) * r)
     dr = RandomizationConfig(enabled=randomize, streams=r if fair_randomization else 0)
     cfg = EnvConfig(num_envs=n, envs_per_individual=r, randomization=dr, pushes=pushes, robot=robot,
-                    commands=commands, backend=backend, device=device)
+                    commands=commands, backend=backend, device=device, host_noise=host_noise)
     task = make_task(task_name)
     if push_interval_s is not None:
         if not push_interval_s > 0:

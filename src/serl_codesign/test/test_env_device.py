@@ -29,8 +29,9 @@ def _task():
     return dataclasses.replace(make_task("locomotion"), push_interval_s=0.1, episode_length_s=0.12)
 
 
-def _env(backend: str) -> SerlEnv:
-    cfg = EnvConfig(num_envs=4, envs_per_individual=2, n_threads=1, observation_noise=False, backend=backend)
+def _env(backend: str, noise: bool = False, host_noise: bool = False) -> SerlEnv:
+    cfg = EnvConfig(num_envs=4, envs_per_individual=2, n_threads=1, observation_noise=noise, backend=backend,
+                    host_noise=host_noise)
     return SerlEnv(cfg, _task(), DESIGNS, seed=3)
 
 
@@ -42,8 +43,8 @@ class _Twin:
     """The same env code on numpy (a mujoco-backend SerlEnv), given the warp env's state and
     engine values before each call, so that its MDP methods compute the reference."""
 
-    def __init__(self, env: SerlEnv) -> None:
-        self.env, self.np_env = env, _env("mujoco")
+    def __init__(self, env: SerlEnv, noise: bool = False) -> None:
+        self.env, self.np_env = env, _env("mujoco", noise)
         self.np_env._engine_params = lambda: {k: getattr(env.engine, k) for k in ENGINE_PARAMS}
 
     def sync(self) -> SerlEnv:
@@ -69,11 +70,17 @@ def test_the_warp_env_step_stays_on_the_device_and_matches_the_numpy_terms(devic
     env = device_env
     twin = _Twin(env)
     numpy_reads = {"read": 0, "state_finite": 0}
+
+    def counting(name: str):
+        fn = getattr(env.engine, name)
+
+        def counted(*a):
+            numpy_reads[name] += 1
+            return fn(*a)
+        return counted
+
     for name in numpy_reads:  # the numpy readouts of the engine: never during a step
-        def counted(*a, _name=name, _fn=getattr(env.engine, name)):
-            numpy_reads[_name] += 1
-            return _fn(*a)
-        setattr(env.engine, name, counted)
+        setattr(env.engine, name, counting(name))
     checked = {"reward": 0, "obs": 0, "terminated": 0}
     env_reward, env_obs = env._reward, env._observations
 
@@ -146,3 +153,21 @@ def test_the_warp_env_resets_put_the_reset_state_on_the_device(device_env: SerlE
     assert float(env.push_timer.max()) == 0.0
     want = env.engine.home_base_height - env._height_offset
     np.testing.assert_allclose(to_numpy(env._target_height), want, rtol=1e-6)
+
+
+def test_the_warp_envs_observation_noise_on_the_device_or_from_the_host_stream(warp_kernels) -> None:
+    """Noise drawn on the device is a seeded torch stream of its own; `host_noise` gives the
+    mujoco backend's numpy draws instead (what the backend parity compares under)."""
+    for host_noise in (False, True):
+        env = _env("warp", noise=True, host_noise=host_noise)
+        try:
+            hr = _host_readouts(env._read())
+            clean = _Twin(env).sync()._observations(hr)["policy"].numpy()
+            numpy_noise = _Twin(env, noise=True).sync()._observations(hr)["policy"].numpy()
+            noisy = env.get_observations()["policy"]
+            assert np.abs(noisy.numpy() - clean).max() > 1e-3  # noise is there
+            assert np.allclose(noisy.numpy(), numpy_noise, rtol=RTOL, atol=ATOL) == host_noise
+            env.seed(3)
+            assert torch.equal(env.get_observations()["policy"], noisy)  # a seeded stream either way
+        finally:
+            env.engine.close()

@@ -63,7 +63,8 @@ def test_reward_term_on_torch_equals_numpy(name: str) -> None:
 def test_compute_rewards_on_torch_equals_numpy_for_every_term() -> None:
     np_in, t_in = _both(_reward_fields(np.random.default_rng(8)))
     weights = {k: -0.5 + 0.1 * i for i, k in enumerate(sorted(REWARD_TERMS))}
-    ref, out = compute_rewards(weights, RewardInputs(**np_in), 0.02), compute_rewards(weights, RewardInputs(**t_in), 0.02)
+    ref = compute_rewards(weights, RewardInputs(**np_in), 0.02)
+    out = compute_rewards(weights, RewardInputs(**t_in), 0.02)
     assert list(ref) == list(out)
     for k in ref:
         _close(out[k], ref[k], k)
@@ -138,7 +139,8 @@ def test_the_policy_observations_noise_on_torch_is_its_configured_amplitude() ->
     assert torch.equal(noisy[0], noisy[1])
     d = (noisy[0] - clean).abs()
     amp = {"base_ang_vel": cfg.noise_ang_vel * cfg.ang_vel_scale, "projected_gravity": cfg.noise_gravity,
-           "joint_pos": cfg.noise_joint_pos * cfg.joint_pos_scale, "joint_vel": cfg.noise_joint_vel * cfg.joint_vel_scale}
+           "joint_pos": cfg.noise_joint_pos * cfg.joint_pos_scale,
+           "joint_vel": cfg.noise_joint_vel * cfg.joint_vel_scale}
     start = 0
     for name, size in obs_lib.TERMS:
         part = d[:, start:start + size]

@@ -126,8 +126,11 @@ class TorchOps:
     def nan_to_zero_(x: torch.Tensor) -> None:
         x.nan_to_num_(nan=0.0)
 
-    def uniform(self, rng: torch.Generator, shape: tuple[int, ...]) -> torch.Tensor:
-        """Uniform noise in [-1, 1) from a torch Generator on this device."""
+    def uniform(self, rng: torch.Generator | np.random.Generator, shape: tuple[int, ...]) -> torch.Tensor:
+        """Uniform noise in [-1, 1): drawn on this device from a torch Generator, or drawn on
+        the host from a numpy Generator (numpy's numbers) and uploaded."""
+        if isinstance(rng, np.random.Generator):
+            return self.asarray(rng.uniform(-1, 1, shape))
         return torch.rand(shape, generator=rng, device=self.device) * 2.0 - 1.0
 
     def index(self, ids: np.ndarray) -> torch.Tensor:

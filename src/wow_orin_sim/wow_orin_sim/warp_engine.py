@@ -9,7 +9,8 @@ model changes (a new design, a randomisation draw, the damped state, a motor law
 envelope lives in the same fields (torque limits in `actuator_forcerange`, the speed limit's
 back-EMF in `dof_damping`), so it is the same envelope. The physics state (time, qpos, qvel),
 controls and sensors stay on the device; readouts are computed there as torch tensors
-(`read_tensors`) and `read` gives them as numpy arrays (float64) for the CPU-side consumers.
+(`read_tensors`, what the env's MDP reads) and `read` gives them as numpy arrays (float64)
+for the CPU-side consumers.
 Warp computes in float32, so states agree with C MuJoCo's float64 up to chaos in contacts
 (benchmarks/warp_parity.py measures by how much).
 """
