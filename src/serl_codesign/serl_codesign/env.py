@@ -350,7 +350,9 @@ class SerlEnv(VecEnv):
         terminated = any_terminated(ends, self.num_envs, like=r.base_pos)
         time_outs = self._steps() >= self.max_episode_length
         reward = self._reward(r, a, terminated)
-        self.last_action = a
+        # Copied into the env's own arrays, not rebound: tensors made under the learner's
+        # inference mode could not be updated in place after it (resets outside it).
+        self.last_action[:] = a
 
         dones = terminated | time_outs
         extras: dict[str, Any] = {"time_outs": self._tensor(time_outs & ~terminated).to(self.device)}
@@ -362,7 +364,7 @@ class SerlEnv(VecEnv):
                 v[ix] = 0.0
             run_events(self.task.events, "reset", self, done_ids)
             self._reset(done_ids)
-        self.terminated = terminated
+        self.terminated[:] = terminated
         obs = self._observations(self._read() if len(done_ids) else r)
         xp = self._xp
         return (obs, self._tensor(xp.astype(reward, xp.float32)).to(self.device),

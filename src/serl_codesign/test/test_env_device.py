@@ -146,13 +146,17 @@ def test_the_warp_env_resets_put_the_reset_state_on_the_device(device_env: SerlE
     env = device_env
     env.seed(3)
     env.reset_all()
-    for _ in range(int(round(env.task.episode_length_s / env.dt))):
-        _, _, dones, extras = env.step(torch.full((env.num_envs, env.num_actions), 0.1))
+    with torch.inference_mode():  # as the learner steps it
+        for _ in range(int(round(env.task.episode_length_s / env.dt))):
+            _, _, dones, extras = env.step(torch.full((env.num_envs, env.num_actions), 0.1))
     assert bool(dones.all()) and bool(extras["time_outs"].all())
     assert int(env.episode_length_buf.max()) == 0 and float(env.last_action.abs().max()) == 0.0
     assert float(env.push_timer.max()) == 0.0
     want = env.engine.home_base_height - env._height_offset
     np.testing.assert_allclose(to_numpy(env._target_height), want, rtol=1e-6)
+    env.set_population(DESIGNS[::-1])  # resets outside inference mode update the same arrays
+    np.testing.assert_allclose(to_numpy(env._engine_params()["designs"]), np.repeat(DESIGNS[::-1], 2, axis=0),
+                               rtol=1e-6)
 
 
 def test_the_warp_envs_observation_noise_on_the_device_or_from_the_host_stream(warp_kernels) -> None:
