@@ -44,15 +44,19 @@ def mixed_designs(n: int, seed: int) -> np.ndarray:
 
 def physics_bound(env, steps: int, blocks: int) -> tuple[int, float]:
     """(robot-steps, seconds) of `blocks` x `steps` zero-action engine steps, each block from
-    a reset of every robot (outside the timing), as an episode starts."""
+    a reset of every robot (outside the timing), as an episode starts. The Warp engine steps
+    without numpy readouts (`advance`, its targets a device tensor), as the env's MDP reads it."""
     eng = env.engine
     targets = eng.default_pose.copy()
+    step = getattr(eng, "advance", eng.step)
+    if hasattr(eng, "advance"):
+        targets = torch.as_tensor(targets, dtype=torch.float32, device=env.device)
     total, wall = 0, 0.0
     for _ in range(blocks):
         eng.reset()
         t0 = time.perf_counter()
         for _ in range(steps):
-            eng.step(targets)
+            step(targets)
         wall += time.perf_counter() - t0
         total += eng.n * steps
     return total, wall
