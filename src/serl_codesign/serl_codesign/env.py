@@ -12,7 +12,7 @@ the auto-reset bookkeeping) runs on the engine's arrays: numpy float64 on the mu
 backend, torch float32 tensors on `EnvConfig.device` on the warp backend (the engine's
 readouts stay there, wow_orin_policy.arrays picks the operations). What stays on the host
 on both: the random draws of the events (randomisation, pushes, commands) and the resets,
-which recompile per-robot MjModels; docs/gpu.md names what crosses per step.
+which run C MuJoCo on the per-robot MjModels; docs/gpu.md names what crosses per step.
 """
 
 from __future__ import annotations
@@ -107,7 +107,7 @@ class SerlEnv(VecEnv):
     """Batched locomotion of one robot kind (Wow Orin by default) for PPO (teacher) and
     distillation (student): rsl_rl's VecEnv over the batched engine (EnvConfig.backend). The
     MDP's arrays below are numpy (mujoco backend) or tensors on `EnvConfig.device` (warp);
-    `wow_orin_policy.arrays.to_numpy` gives a host copy of either."""
+    `wow_orin_policy.arrays.to_numpy` gives either as a host numpy array."""
 
     cfg: EnvConfig
     task: TaskConfig
