@@ -40,7 +40,7 @@ from serl_codesign.tasks.observations import (
 from serl_codesign.tasks.terminations import TerminationInputs, any_terminated, compute_terminations
 from wow_orin_description import load_robot, registry
 from wow_orin_policy import observation as obs_lib
-from wow_orin_policy.arrays import NUMPY, Array, Ops, TorchOps, to_numpy
+from wow_orin_policy.arrays import NUMPY, Array, Ops, to_numpy, torch_ops
 from wow_orin_sim.backends import make_engine
 from wow_orin_sim.config import EngineConfig, PushConfig, RandomizationConfig, check_backend
 from wow_orin_sim.engine import BatchedEngine, Readouts
@@ -149,7 +149,7 @@ class SerlEnv(VecEnv):
         )
         self.num_actions = self.engine.nu
         self._on_device = cfg.backend == "warp"
-        self._xp: Ops = TorchOps(cfg.device) if self._on_device else NUMPY
+        self._xp: Ops = torch_ops(cfg.device) if self._on_device else NUMPY
         xp = self._xp
         self._params: dict[str, Array] | None = None  # device copies of ENGINE_PARAMS (warp)
         self.dt = cfg.control_dt

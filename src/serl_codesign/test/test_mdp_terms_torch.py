@@ -155,7 +155,7 @@ def test_namespace_follows_the_input_and_to_numpy_keeps_numpy_arrays() -> None:
     a = np.zeros(3)
     assert namespace(a) is NUMPY and to_numpy(a) is a
     ops = namespace(torch.zeros(3))
-    assert isinstance(ops, TorchOps) and ops.device == torch.device("cpu")
+    assert isinstance(ops, TorchOps) and ops.device == torch.device("cpu") and namespace(torch.ones(2)) is ops
     ix = ops.index(np.array([0, 2]))
     assert isinstance(ix, torch.Tensor) and ix.tolist() == [0, 2]
     assert ops.asarray(np.ones(2)).dtype == torch.float32 and ops.asarray(np.array([True])).dtype == torch.bool

@@ -2,17 +2,20 @@
 definition of an observation, reward or termination term serves the robot and the C MuJoCo
 env (numpy float64, the very numpy calls) and the GPU env (torch tensors on the device).
 
-`namespace(x)` gives `NUMPY` for anything but a tensor, else a `TorchOps` on the tensor's
+`namespace(x)` gives `NUMPY` for anything but a tensor, else the `TorchOps` of the tensor's
 device. Operations numpy and torch share under the same name and arguments (`+`, `**`,
 comparisons, indexing, `x[:, None]`) need no helper; the ones here differ in name, keyword
 or dtype handling between the two."""
 
 from __future__ import annotations
 
-from typing import Any
+import sys
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import torch
+
+if TYPE_CHECKING:
+    import torch
 
 Array = Any  # a numpy array or a torch tensor (what the terms read and return)
 
@@ -75,48 +78,41 @@ class NumpyOps:
 
 
 class TorchOps:
-    """torch on one device, float32 (what MuJoCo Warp computes in)."""
+    """torch on one device, float32 (what MuJoCo Warp computes in). torch is imported here, on
+    first use: numpy-only users (the robot's observation builder) never load it."""
 
-    real = torch.float32
-    float32 = torch.float32
-    float64 = torch.float64
-    bool_ = torch.bool
     pi = np.pi
-    sum = staticmethod(torch.sum)
-    exp = staticmethod(torch.exp)
-    abs = staticmethod(torch.abs)
-    sin = staticmethod(torch.sin)
-    cos = staticmethod(torch.cos)
-    clip = staticmethod(torch.clip)
-    stack = staticmethod(torch.stack)
-    concatenate = staticmethod(torch.cat)
-    atleast_1d = staticmethod(torch.atleast_1d)
-    atleast_2d = staticmethod(torch.atleast_2d)
-    broadcast_to = staticmethod(torch.broadcast_to)
-    ones_like = staticmethod(torch.ones_like)
 
     def __init__(self, device: torch.device | str) -> None:
-        self.device = torch.device(device)
+        import torch
 
-    def zeros(self, shape: int | tuple[int, ...], dtype: Any = torch.float32) -> torch.Tensor:
-        return torch.zeros(shape, dtype=dtype, device=self.device)
+        self._torch = torch
+        self.device = torch.device(device)
+        self.real = self.float32 = torch.float32
+        self.float64, self.bool_ = torch.float64, torch.bool
+        self.sum, self.exp, self.abs, self.sin, self.cos = torch.sum, torch.exp, torch.abs, torch.sin, torch.cos
+        self.clip, self.stack, self.concatenate = torch.clip, torch.stack, torch.cat
+        self.atleast_1d, self.atleast_2d, self.broadcast_to = torch.atleast_1d, torch.atleast_2d, torch.broadcast_to
+        self.ones_like = torch.ones_like
+
+    def zeros(self, shape: int | tuple[int, ...], dtype: Any = None) -> torch.Tensor:
+        return self._torch.zeros(shape, dtype=dtype or self.real, device=self.device)
 
     def asarray(self, x: Any, dtype: Any = None) -> torch.Tensor:
         """On this device; host floats become float32 unless `dtype` says otherwise."""
-        if isinstance(x, torch.Tensor):
+        if isinstance(x, self._torch.Tensor):
             return x.to(device=self.device, dtype=dtype or x.dtype)
         a = np.ascontiguousarray(x)
         if dtype is None and a.dtype.kind == "f":
-            dtype = torch.float32
-        return torch.as_tensor(a, dtype=dtype, device=self.device)
+            dtype = self.real
+        return self._torch.as_tensor(a, dtype=dtype, device=self.device)
 
     @staticmethod
     def astype(x: torch.Tensor, dtype: Any) -> torch.Tensor:
         return x.to(dtype)
 
-    @staticmethod
-    def norm(x: torch.Tensor, axis: int) -> torch.Tensor:
-        return torch.linalg.vector_norm(x, dim=axis)
+    def norm(self, x: torch.Tensor, axis: int) -> torch.Tensor:
+        return self._torch.linalg.vector_norm(x, dim=axis)
 
     @staticmethod
     def maximum_(x: torch.Tensor, value: float) -> None:
@@ -131,10 +127,10 @@ class TorchOps:
         the host from a numpy Generator (numpy's numbers) and uploaded."""
         if isinstance(rng, np.random.Generator):
             return self.asarray(rng.uniform(-1, 1, shape))
-        return torch.rand(shape, generator=rng, device=self.device) * 2.0 - 1.0
+        return self._torch.rand(shape, generator=rng, device=self.device) * 2.0 - 1.0
 
     def index(self, ids: np.ndarray) -> torch.Tensor:
-        return torch.as_tensor(ids, device=self.device)
+        return self._torch.as_tensor(ids, device=self.device)
 
 
 NUMPY = NumpyOps()
@@ -143,11 +139,26 @@ NUMPY = NumpyOps()
 Ops = Any
 
 
+_TORCH_OPS: dict[Any, TorchOps] = {}
+
+
+def torch_ops(device: Any) -> TorchOps:
+    """The TorchOps of `device` (one per device)."""
+    if device not in _TORCH_OPS:
+        _TORCH_OPS[device] = TorchOps(device)
+    return _TORCH_OPS[device]
+
+
+def _is_tensor(x: Any) -> bool:
+    torch = sys.modules.get("torch")  # no tensor exists before torch is imported
+    return torch is not None and isinstance(x, torch.Tensor)
+
+
 def namespace(x: Any) -> Ops:
     """The operations of `x`'s kind: torch on its device for a tensor, else numpy."""
-    return TorchOps(x.device) if isinstance(x, torch.Tensor) else NUMPY
+    return torch_ops(x.device) if _is_tensor(x) else NUMPY
 
 
 def to_numpy(x: Any) -> np.ndarray:
     """A host numpy view: a numpy array itself (no copy), a tensor from its device."""
-    return x.detach().cpu().numpy() if isinstance(x, torch.Tensor) else np.asarray(x)
+    return x.detach().cpu().numpy() if _is_tensor(x) else np.asarray(x)
