@@ -7,21 +7,28 @@ from __future__ import annotations
 import pytest
 
 # Files that must run in one worker, one after another: a local Ray cluster each; the HIL
-# bench calibration (a session fixture); MuJoCo Warp's kernel cache, compiled on first use.
+# bench calibration (a session fixture). Tests that use the `warp_kernels` fixture are one
+# unit too ("warp"): MuJoCo Warp's kernel cache is compiled on first use.
 SHARED = {
     "ray": ("src/serl_codesign/test/test_ray_jobs.py", "src/serl_codesign/test/test_replication.py"),
     "hil": ("src/wow_orin_hil/test/",),
-    "warp": ("src/serl_codesign/test/test_warp_parity.py", "src/wow_orin_sim/test/test_warp_engine.py"),
 }
 
 
-def xdist_unit(path: str) -> str:
-    """The unit a test file (path from the repository root) runs in: a SHARED name, or itself."""
+def xdist_unit(path: str, fixtures: tuple[str, ...] = ()) -> str:
+    """The unit a test file (its path from the repository root, the fixtures its tests use)
+    runs in: a SHARED name, "warp", or itself."""
+    if "warp_kernels" in fixtures:
+        return "warp"
     return next((name for name, paths in SHARED.items() if path.startswith(paths)), path)
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    fixtures: dict[str, tuple[str, ...]] = {}  # per file: every fixture its tests use
+    for item in items:
+        path = item.nodeid.split("::", 1)[0]
+        fixtures[path] = fixtures.get(path, ()) + tuple(getattr(item, "fixturenames", ()))
     for item in items:
         if item.get_closest_marker("xdist_group") is None:
             path = item.nodeid.split("::", 1)[0]
-            item.add_marker(pytest.mark.xdist_group(xdist_unit(path)))
+            item.add_marker(pytest.mark.xdist_group(xdist_unit(path, fixtures[path])))

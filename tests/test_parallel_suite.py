@@ -43,3 +43,4 @@ def test_shared_units_name_files_that_exist() -> None:
     assert ws.xdist_unit("src/wow_orin_hil/test/test_hil_faults.py") == "hil"
     assert ws.xdist_unit("src/serl_codesign/test/test_replication.py") == "ray"
     assert ws.xdist_unit("tests/test_demo.py") == "tests/test_demo.py"
+    assert ws.xdist_unit("src/wow_orin_sim/test/test_warp_engine.py", ("tmp_path", "warp_kernels")) == "warp"
