@@ -7,7 +7,9 @@ import dataclasses
 import importlib.util
 import json
 import os
+import signal
 import subprocess
+import time
 from pathlib import Path
 from typing import Any
 
@@ -44,7 +46,18 @@ def run_hil(key: str, tmp: Path, calibration: Path, *args: str, timeout: float =
     domain = _root.ros_domain_id(key, 120)
     cmd = [str(EXE), "--json", "--no-sim", "--calibration-file", str(calibration),
            "--logdir", str(tmp / "logs"), "--domain-id", str(domain), *args]
-    p = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout)
-    lines = [x for x in p.stdout.strip().splitlines() if x.startswith("{")]
-    assert p.returncode == 0 and lines, f"exit {p.returncode}: {p.stdout[-800:]} {p.stderr[-1500:]}"
+    p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         start_new_session=True)
+    try:
+        stdout, stderr = p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        # A hang: every thread's stack (faulthandler, SIGUSR1), then the run and the nodes it
+        # started are killed together, so none lives on into the next test.
+        p.send_signal(signal.SIGUSR1)
+        time.sleep(1.0)
+        os.killpg(p.pid, signal.SIGKILL)
+        stdout, stderr = p.communicate()
+        raise AssertionError(f"no report within {timeout:g} s; its threads:\n{stderr[-6000:]}") from None
+    lines = [x for x in stdout.strip().splitlines() if x.startswith("{")]
+    assert p.returncode == 0 and lines, f"exit {p.returncode}: {stdout[-800:]} {stderr[-1500:]}"
     return json.loads(lines[-1])
