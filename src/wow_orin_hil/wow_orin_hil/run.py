@@ -192,7 +192,9 @@ class Run:
         assert plant is not None  # started (_plant) before the nodes
         ref = plant.motors[REFERENCE_MOTOR]
         bus = next(b for b in plant.emulator.buses if b.config.name == REFERENCE_MOTOR.split("/")[0])
+        faulted = plant.motors.get(fault.motor) if fault.unit == "cycles" else None
         n0, t0, sim0 = ref.commands, time.monotonic(), plant.sim_time
+        f0 = faulted.commands if faulted is not None else 0
         if fault.kind in ("no_reply", "crc_burst", "overheat"):
             plant.emulator.apply_control(fault.motor_control())
         elif fault.kind == "imu_silent":
@@ -216,6 +218,8 @@ class Run:
             return {**out, "detected": False, "measured": None}
         sim = plant.stats.sim_at(pkt["t"]) - sim0
         measured = {"cycles": pkt["n"] - n0, "sim_s": sim, "wall_s": pkt["t"] - t0}[fault.unit]
+        if faulted is not None:  # its packets, retries included: what the detector counted
+            out["faulted_motor_packets"] = faulted.commands - f0
         return {**out, "detected": True, "measured": measured, "cycles": pkt["n"] - n0,
                 "sim_s": round(sim, 4), "wall_s": round(pkt["t"] - t0, 4),
                 "within_bound": measured <= out["bound"] + 1e-9}
