@@ -58,12 +58,11 @@ from wow_orin_policy.bundle import BundleError, load_bundle
 from wow_orin_policy.estimator import VelocityFilter
 from wow_orin_policy.networks import ACTION_DIM
 from wow_orin_policy.node_parameters import PARAMETERS, USAGE
+from wow_orin_policy.sensor_watch import STEADY_WATCH_S, SteadySensorWatch
 from wow_orin_runtime.argtypes import short
 from wow_orin_runtime.lifecycle import ParameterError, run_node
 
 DIAG_PERIOD_S = 0.5
-STEADY_WATCH_S = 0.05  # how often sensor age is checked on the steady clock
-STALL_S = 4 * STEADY_WATCH_S  # no steady check for this long: this node itself was held up
 LOG_EVERY_S = 5.0  # the same fault is logged again after this long (a new one at once)
 _show = short  # a value for the log: abbreviated, never formatted whole
 
@@ -116,7 +115,7 @@ class PolicyNode(Node):
         self.rx_js = self.rx_imu = -math.inf  # node clock at receipt
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.rx_js_steady = self.rx_imu_steady = -math.inf  # steady clock at receipt
-        self.steady_checked, self.steady_skipped = -math.inf, False  # _steady_stale's stall guard
+        self.steady_watch = SteadySensorWatch(self.params["sensor_timeout_steady"])
         self.command = np.zeros(3)
         self.rx_cmd = -math.inf  # node clock of the last good /cmd_vel
         self.cmd_timed_out = False
@@ -354,25 +353,11 @@ class PolicyNode(Node):
         return ""
 
     def _steady_stale(self) -> str:
-        """Sensor silence on the steady clock: under use_sim_time a dead sim stops /clock,
-        so the node-clock check above never fires; this one does (a slow sim's pauses are
-        shorter than its wider bound)."""
-        timeout, now = self.params["sensor_timeout_steady"], self._steady_now()
-        stalled = now - self.steady_checked > STALL_S and self.steady_checked != -math.inf
-        self.steady_checked = now
-        if stalled and not self.steady_skipped:
-            # This node did not run for a while (CPU starvation): the first callback after it
-            # is a timer, before the samples queued meanwhile are read. Judge once they are;
-            # only one check is skipped, so a node that is always late still damps.
-            self.steady_skipped = True
-            return ""
-        self.steady_skipped = False
-        for topic, rx in (("/joint_states", self.rx_js_steady), ("/imu/data", self.rx_imu_steady)):
-            if rx != -math.inf and now - rx > timeout:
-                hint = " (has /clock stopped?)" if self.get_parameter("use_sim_time").value else ""
-                return (f"stale {topic}: nothing for {now - rx:.3f} s of wall time "
-                        f"(sensor_timeout_steady {timeout:g} s){hint}")
-        return ""
+        """Sensor silence on the steady clock (`SteadySensorWatch`): under use_sim_time a
+        dead sim stops /clock, so the node-clock check above never fires; this one does."""
+        hint = " (has /clock stopped?)" if self.get_parameter("use_sim_time").value else ""
+        return self.steady_watch.check(self._steady_now(), {"/joint_states": self.rx_js_steady,
+                                                            "/imu/data": self.rx_imu_steady}, hint)
 
     def _steady_watch(self) -> None:
         """The steady-clock half of the stale-sensor check, on its own steady timer."""
