@@ -1,5 +1,5 @@
 """`wow-orin-hil --profile`: the demo's profile table, its length and its own pure-sim cache
-entry (no nodes)."""
+entry; the fault latency's cycle count (no nodes)."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ from types import SimpleNamespace
 
 from wow_orin_hil.cli import bundle_key, parse
 from wow_orin_hil.driver import hil_profile
+from wow_orin_hil.faults import visits
 
 from wow_orin_bringup import profiles
 
@@ -30,3 +31,15 @@ def test_each_profile_has_its_own_pure_sim_figures(tmp_path) -> None:
     (tmp_path / "design.json").write_text("{}")
     short, full = parse(["--duration", "91"]), parse(["--profile", "full"])
     assert bundle_key(bundle, short) != bundle_key(bundle, full)
+
+
+def test_a_retry_is_not_a_cycle_of_the_fault_latency() -> None:
+    """Bus order 0, 1, 2 per cycle; on a loaded machine motor 0 answered late once and was
+    retried (0, 0): four cycles within (0.25, 1.5], not the five packets to motor 0 (CI counted
+    packets and measured 10 cycles against a bound of 9)."""
+    order = [0, 1, 2, 0, 0, 1, 2, 0, 1, 2, 0, 1, 2, 0, 1, 2]
+    packets = [(0.1 * k, mid) for k, mid in enumerate(order)]
+    assert sum(1 for t, mid in packets if mid == 0 and 0.25 < t <= 1.5) == 5
+    assert visits(packets, 0, 0.25, 1.5) == 4
+    assert visits(packets, 1, 0.0, 1.5) == 5
+    assert visits(packets, 0, 1.5, 2.0) == 0

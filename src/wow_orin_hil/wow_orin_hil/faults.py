@@ -4,8 +4,9 @@ emulator's fault control; `imu_silent` silences the emulated VN-100; `policy_kil
 policy_node SIGKILL.
 
 The latency is measured at the emulator: from the injection to the first packet of a
-healthy motor that carries no stiffness (K_P = 0: damping), counted in that motor's packets
-(bus cycles), in plant steps (sim time) or in steady-clock time, as the detector counts.
+healthy motor that carries no stiffness (K_P = 0: damping), counted in bus cycles (that
+motor's visits in its bus's packet order: a retry, sent when a loaded machine answers late,
+is the same visit), in plant steps (sim time) or in steady-clock time, as the detector counts.
 """
 
 from __future__ import annotations
@@ -60,6 +61,18 @@ class FaultSpec:
         field = {"no_reply": {"drop_every": 1}, "crc_burst": {"crc_every": 1},
                  "overheat": {"overheat": True}}[self.kind]
         return {"motors": {self.motor: field}}
+
+
+def visits(packets: list[tuple[float, int]], motor_id: int, t0: float, t1: float) -> int:
+    """The cycles in which the bus polled `motor_id` within (t0, t1]: `packets` are the
+    bus's (time, motor id) in time order; back-to-back packets to one motor (its retries)
+    are one visit."""
+    n, prev = 0, None
+    for t, mid in packets:
+        if mid == motor_id and prev != motor_id and t0 < t <= t1:
+            n += 1
+        prev = mid
+    return n
 
 
 def first_damping_packet(history: list[dict[str, Any]], after_n: int) -> dict[str, Any] | None:

@@ -14,7 +14,13 @@ import numpy as np
 from wow_orin_bringup.demo import executable, metrics
 from wow_orin_description import load_robot
 from wow_orin_description.commands import ACTIVE
-from wow_orin_hil.faults import CRC_BURST_CYCLES, REFERENCE_MOTOR, FaultSpec, first_damping_packet
+from wow_orin_hil.faults import (
+    CRC_BURST_CYCLES,
+    REFERENCE_MOTOR,
+    FaultSpec,
+    first_damping_packet,
+    visits,
+)
 from wow_orin_hil.plant import LATENCY_TOL_RAD, Plant
 from wow_orin_hil.plant_table import PlantTable
 from wow_orin_hil.session import (
@@ -208,6 +214,7 @@ class Run:
         while pkt is None and time.monotonic() < deadline:
             with bus.lock:
                 hist = list(ref.history)
+                on_bus = sorted((c["t"], mid) for mid, m in bus.motors.items() for c in m.history)
             pkt = first_damping_packet(hist, n0)
             if fault.kind == "crc_burst" and ref.commands - n0 >= CRC_BURST_CYCLES:
                 plant.emulator.apply_control({"motors": {}})  # the burst ends
@@ -217,10 +224,12 @@ class Run:
         if pkt is None:
             return {**out, "detected": False, "measured": None}
         sim = plant.stats.sim_at(pkt["t"]) - sim0
-        measured = {"cycles": pkt["n"] - n0, "sim_s": sim, "wall_s": pkt["t"] - t0}[fault.unit]
+        cycles = visits(on_bus, ref.motor_id, t0, pkt["t"])
+        measured = {"cycles": cycles, "sim_s": sim, "wall_s": pkt["t"] - t0}[fault.unit]
         if faulted is not None:  # its packets, retries included: what the detector counted
             out["faulted_motor_packets"] = faulted.commands - f0
-        return {**out, "detected": True, "measured": measured, "cycles": pkt["n"] - n0,
+        return {**out, "detected": True, "measured": measured, "cycles": cycles,
+                "reference_packets": pkt["n"] - n0,
                 "sim_s": round(sim, 4), "wall_s": round(pkt["t"] - t0, 4),
                 "within_bound": measured <= out["bound"] + 1e-9}
 

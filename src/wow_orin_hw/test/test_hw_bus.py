@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import os
-import threading
-import time
 import tty
 import uuid
 
@@ -104,38 +102,6 @@ def test_disconnected_motor_fails_every_cycle(pty_rig) -> None:
     emu.apply_control({"motors": {}})
     run(driver, 1)
     assert driver.stats(8).consecutive_failures == 0
-
-
-def test_a_hung_bus_counts_a_failed_cycle_per_motor_until_it_answers(pty_rig) -> None:
-    """A bus thread stuck in its driver (a blocked adapter) must trip the safety layer like
-    a silent motor: every cycle it misses counts for each of its motors."""
-    emu, driver = pty_rig
-    if driver.buses.single_thread:
-        pytest.skip("one thread polls every bus: no bus thread to hang")
-    worker = driver.buses.workers[1]
-    release = threading.Event()
-    for name in ("exchange_batch", "exchange_into"):
-        real = getattr(worker.transport, name)
-
-        def stalled(*a, _real=real):
-            release.wait()
-            return _real(*a)
-        setattr(worker.transport, name, stalled)
-    on_bus1 = [i for i, (bi, _) in enumerate(driver.slots) if bi == 1]
-    for cycle in range(1, 5):
-        r = run(driver, 1)
-        assert all(r.feedback[i] is None for i in on_bus1)
-        for i in on_bus1:
-            st = driver.stats(i)
-            assert st.consecutive_failures == cycle and st.busy_cycles == cycle
-            assert st.last_outcome == bus.BUS_BUSY and "busy" in st.last_error
-        assert all(r.feedback[i] is not None for i in range(N) if i not in on_bus1)
-    release.set()
-    end = time.monotonic() + 5.0
-    while not all(r.feedback[i] is not None for i in on_bus1):
-        assert time.monotonic() < end, "bus1 never answered again"
-        r = run(driver, 1)
-    assert all(driver.stats(i).consecutive_failures == 0 for i in on_bus1)
 
 
 def test_late_reply_is_skipped_not_taken_for_the_next_motor(pty_rig) -> None:

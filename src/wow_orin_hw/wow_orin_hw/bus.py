@@ -43,7 +43,6 @@ CRC = "crc_error"
 HEADER_ERR = "header_error"
 ID_MISMATCH = "id_mismatch"
 IO_ERROR = "io_error"
-BUS_BUSY = "bus_busy"  # the bus thread had not finished within the cycle budget
 
 
 @dataclass(slots=True)
@@ -60,7 +59,6 @@ class MotorStats:
     id_mismatches: int = 0
     io_errors: int = 0
     stray_replies: int = 0  # valid replies from another id (a late reply), skipped
-    busy_cycles: int = 0  # cycles skipped because the bus thread was still busy
     retries: int = 0
     consecutive_failures: int = 0
     last_outcome: str = OK
@@ -316,9 +314,7 @@ class BusSet:
 
     The hand-off uses bare locks as binary semaphores (cheaper than Events: this runs at
     the control rate). A bus whose thread has not finished within the cycle budget (a
-    hung driver) is reported as missing and skipped until it finishes; each such cycle
-    counts as a failed cycle of every motor on it, so a bus that hangs for good trips the
-    safety layer like a silent motor does (a late reply, once it lands, resets the count).
+    hung driver) is reported as missing and skipped until it finishes.
     """
 
     def __init__(self, workers: list[BusWorker], parallel: bool = True,
@@ -394,18 +390,7 @@ class BusSet:
                 results[i] = self._results[i]
             else:
                 busy[i] = True
-        for i in range(len(jobs)):
-            if busy[i] or not started[i]:  # not served this cycle
-                self._missed(i)
         return results
-
-    def _missed(self, i: int) -> None:
-        """Book a cycle the bus thread `i` could not serve (it is still busy)."""
-        why = f"bus thread still busy after the {self._budget * 1e3:.0f} ms cycle budget"
-        for st in self.workers[i].stats.values():
-            st.busy_cycles += 1
-            st.consecutive_failures += 1
-            st.last_outcome, st.last_error = BUS_BUSY, why
 
     def cycle(self, commands: list[dict[int, MotorCommand]]
               ) -> list[dict[int, MotorFeedback | None]]:

@@ -75,7 +75,6 @@ def node_diagnostics(node: Any) -> DiagnosticArray:
                     kv("header_errors", st.header_errors),
                     kv("id_mismatches", st.id_mismatches), kv("io_errors", st.io_errors),
                     kv("stray_replies", st.stray_replies), kv("retries", st.retries),
-                    kv("busy_cycles", st.busy_cycles),
                     kv("ok", st.ok), kv("exchanges", st.exchanges),
                     kv("consecutive_failures", st.consecutive_failures),
                     kv("last_outcome", st.last_outcome), kv("last_error", st.last_error)]
