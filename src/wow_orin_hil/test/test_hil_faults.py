@@ -3,6 +3,8 @@ bound each detector states (wow_orin_hil.faults), measured at the emulator."""
 
 from __future__ import annotations
 
+import json
+
 import pytest
 from hil_harness import run_hil
 
@@ -17,6 +19,7 @@ def test_fault_mid_stride_damps_within_its_bound(tmp_path, bench, fault) -> None
     assert f is not None and f["spec"] == fault, r
     assert r["outcome"] == "damped", r
     assert f["detected"], r
-    assert f["measured"] <= f["bound"], f  # cycles, sim s or wall s, as the detector counts
+    # cycles, sim s or wall s, as the detector counts; the whole record when it misses
+    assert f["measured"] <= f["bound"], json.dumps(f)
     assert r["ended_idle"], r
     assert r["tracebacks"] == [], r

@@ -224,10 +224,17 @@ class Run:
         if pkt is None:
             return {**out, "detected": False, "measured": None}
         sim = plant.stats.sim_at(pkt["t"]) - sim0
-        cycles = visits(on_bus, ref.motor_id, t0, pkt["t"])
+        # Visits need the bus's history back to the injection (HISTORY packets per motor);
+        # past it, the packet count: an upper bound, never an undercount.
+        complete = any(t <= t0 for t, mid in on_bus if mid == ref.motor_id)
+        cycles = visits(on_bus, ref.motor_id, t0, pkt["t"]) if complete else pkt["n"] - n0
         measured = {"cycles": cycles, "sim_s": sim, "wall_s": pkt["t"] - t0}[fault.unit]
         if faulted is not None:  # its packets, retries included: what the detector counted
             out["faulted_motor_packets"] = faulted.commands - f0
+        if fault.kind == "policy_killed" and self.rec.commands:
+            # The watchdog counts from the last command hw_node heard: when this process
+            # heard its last one, from the kill (> 0: delivered after it).
+            out["last_command_heard_s"] = round(self.rec.commands[-1][1] - t0, 4)
         return {**out, "detected": True, "measured": measured, "cycles": cycles,
                 "reference_packets": pkt["n"] - n0,
                 "sim_s": round(sim, 4), "wall_s": round(pkt["t"] - t0, 4),
