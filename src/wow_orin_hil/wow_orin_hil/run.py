@@ -214,7 +214,6 @@ class Run:
         while pkt is None and time.monotonic() < deadline:
             with bus.lock:
                 hist = list(ref.history)
-                on_bus = sorted((c["t"], mid) for mid, m in bus.motors.items() for c in m.history)
             pkt = first_damping_packet(hist, n0)
             if fault.kind == "crc_burst" and ref.commands - n0 >= CRC_BURST_CYCLES:
                 plant.emulator.apply_control({"motors": {}})  # the burst ends
@@ -224,6 +223,8 @@ class Run:
         if pkt is None:
             return {**out, "detected": False, "measured": None}
         sim = plant.stats.sim_at(pkt["t"]) - sim0
+        with bus.lock:  # the bus's packet order, read once the damping packet is seen
+            on_bus = sorted((c["t"], mid) for mid, m in bus.motors.items() for c in m.history)
         # Visits need the bus's history back to the injection (HISTORY packets per motor);
         # past it, the packet count: an upper bound, never an undercount.
         complete = any(t <= t0 for t, mid in on_bus if mid == ref.motor_id)
