@@ -31,10 +31,16 @@ if [ ! -f "$T/train.json" ]; then
     --warm-start results/deploy/teacher_wide_kernel/checkpoint_resume.pt --out "$T" "${resume[@]}" \
     >> "$T/train.log" 2>&1  # tracked: the log goes on across sessions and clones
 fi
-if [ ! -f "$T/distill_warm/student.pt" ]; then
-  run serl distill --run "$T" --iterations 1000 --warm-start results/locomotion/seed0/distill/student.pt \
-    --out "$T/distill_warm" > results/deploy/distill.log 2>&1
-fi
+# distill saves only at its end, so its 1000 iterations run as four stages of 250 (each continues
+# the last stage's student with --init-from): a session's end loses one stage at most.
+prev=(--warm-start results/locomotion/seed0/distill/student.pt)
+for n in 250 500 750 1000; do
+  out=$T/distill_stages/$n; [ "$n" = 1000 ] && out=$T/distill_warm
+  if [ ! -f "$out/student.pt" ]; then
+    run serl distill --run "$T" --iterations 250 "${prev[@]}" --out "$out" >> results/deploy/distill.log 2>&1
+  fi
+  prev=(--init-from "$out/student.pt")
+done
 if [ ! -f "$T/distill/student.pt" ]; then
   run serl finetune --run "$T" --init-from "$T/distill_warm/student.pt" --iterations 500 --learning-rate 3e-4 \
     --out "$T/distill" > results/deploy/finetune.log 2>&1

@@ -5,9 +5,10 @@ from __future__ import annotations
 
 from types import SimpleNamespace
 
+import pytest
 from wow_orin_hil.cli import bundle_key, parse
 from wow_orin_hil.driver import hil_profile
-from wow_orin_hil.faults import visits
+from wow_orin_hil.faults import FaultSpec, visits
 
 from wow_orin_bringup import profiles
 
@@ -35,11 +36,19 @@ def test_each_profile_has_its_own_pure_sim_figures(tmp_path) -> None:
 
 def test_a_retry_is_not_a_cycle_of_the_fault_latency() -> None:
     """Bus order 0, 1, 2 per cycle; on a loaded machine motor 0 answered late once and was
-    retried (0, 0): four cycles within (0.25, 1.5], not the five packets to motor 0 (CI counted
-    packets and measured 10 cycles against a bound of 9)."""
+    retried (0, 0): four cycles within (0.25, 1.5], not the five packets to motor 0."""
     order = [0, 1, 2, 0, 0, 1, 2, 0, 1, 2, 0, 1, 2, 0, 1, 2]
     packets = [(0.1 * k, mid) for k, mid in enumerate(order)]
     assert sum(1 for t, mid in packets if mid == 0 and 0.25 < t <= 1.5) == 5
     assert visits(packets, 0, 0.25, 1.5) == 4
     assert visits(packets, 1, 0.0, 1.5) == 5
     assert visits(packets, 0, 1.5, 2.0) == 0
+
+
+def test_the_bus_cycle_bound_counts_a_late_reply_per_attempt_before_the_injection() -> None:
+    """6 failed cycles trip; + the cycle in progress, + one late pre-injection reply per
+    attempt (1 + retries), + the damping packet's cycle."""
+    hw = {"rate_hz": 200.0, "max_consecutive_failures": 6, "watchdog_timeout_s": 1.0}
+    assert FaultSpec("no_reply").bound(hw, 0.02, 0.25, retries=1) == 10
+    assert FaultSpec("crc_burst").bound(hw, 0.02, 0.25, retries=0) == 9
+    assert FaultSpec("policy_killed").bound(hw, 0.02, 0.25, retries=1) == pytest.approx(1.015)

@@ -41,15 +41,17 @@ class FaultSpec:
     def unit(self) -> str:
         return {"imu_silent": "sim_s", "policy_killed": "wall_s"}.get(self.kind, "cycles")
 
-    def bound(self, hw: dict[str, Any], policy_dt: float, sensor_timeout: float) -> float:
-        """The detector's stated bound, in `unit`."""
+    def bound(self, hw: dict[str, Any], policy_dt: float, sensor_timeout: float, retries: int) -> float:
+        """The detector's stated bound, in `unit` (`retries`: the bus's extra attempts per cycle)."""
         period = 1.0 / hw["rate_hz"]
-        # Counted in packets from the injection instant: the cycle in progress may have
-        # passed the faulted motor already (+1), a good reply already in flight may still
-        # land within the next cycle's timeout on a loaded machine (+1), and the damping
-        # packet follows the cycle that tripped (+1).
+        # Counted in bus cycles from the injection instant: the cycle in progress may have
+        # passed the faulted motor already (+1); an A1 reply carries no sequence number, so
+        # a reply that a loaded machine delivers late, for one of the attempts sent before
+        # the injection (1 + retries of them), is taken as good by a later attempt and resets
+        # the count once each (+1 + retries); the damping packet follows the cycle that
+        # tripped (+1).
         if self.kind in ("no_reply", "crc_burst"):
-            return hw["max_consecutive_failures"] + 3
+            return hw["max_consecutive_failures"] + 3 + retries
         if self.kind == "overheat":
             return 1 + 3
         if self.kind == "imu_silent":

@@ -36,6 +36,7 @@ from wow_orin_hil.session import (
 )
 from wow_orin_hw.a1_protocol import MODE_IDLE
 from wow_orin_hw.calibration import default_power_on_pose
+from wow_orin_hw.config import load_bus_map
 
 # hw_node's parameters in the HIL: its defaults but the watchdog at 1.0 s and the policy's
 # sensor timeout at 0.25 s instead of 0.1 s, and 6 failed cycles instead of 3 before a motor
@@ -66,6 +67,7 @@ class Run:
         self.plant_seed: int | None = None  # IMU noise and bias of the run's plant
         self.t_start = time.monotonic()
         self.phases: dict[str, float] = {}  # wall s since the start at each stage
+        self.retries = 1  # the bus map's extra attempts per cycle (start_nodes reads them)
 
     def mark(self, stage: str) -> None:
         self.phases[stage] = round(time.monotonic() - self.t_start, 2)
@@ -114,6 +116,7 @@ class Run:
     def start_nodes(self, cal: Path) -> None:
         plant = self._plant(default_power_on_pose(self.spec))
         bus = host_bus_config(plant, self.a.bus_config, self.logdir / "bus.yaml")
+        self.retries = max(b.retries for b in load_bus_map(bus).buses)  # the fault bounds count them
         n = self.nodes
         n.start("policy_node", [executable("wow_orin_policy", "policy_node"),
                                 *ros_args({"bundle": self.bundle.path, "use_sim_time": True,
@@ -219,7 +222,7 @@ class Run:
                 plant.emulator.apply_control({"motors": {}})  # the burst ends
             time.sleep(0.002)
         out: dict[str, Any] = {"spec": fault.kind, "motor": fault.motor if fault.unit == "cycles" else None,
-               "unit": fault.unit, "bound": fault.bound(HW, self.bundle.control_dt, SENSOR_TIMEOUT_S)}
+               "unit": fault.unit, "bound": fault.bound(HW, self.bundle.control_dt, SENSOR_TIMEOUT_S, self.retries)}
         if pkt is None:
             return {**out, "detected": False, "measured": None}
         sim = plant.stats.sim_at(pkt["t"]) - sim0

@@ -11,6 +11,7 @@ import json
 import math
 import os
 import subprocess
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -138,7 +139,16 @@ class Rig:
                                      "reset", "calibrate")}
         self.streaming = False
         self.command = (ROBOT.default_pose(), [0.0] * ROBOT.num_joints, [0.0] * ROBOT.num_joints)
-        self._last_pub = 0.0
+        # The 50 Hz command stream runs on its own thread, so a test's own pauses (a file read,
+        # a service wait, a loaded CPU) never read as a dead policy to the node's watchdog.
+        self._stop_stream = threading.Event()
+        self._streamer = threading.Thread(target=self._stream, name="joint_commands", daemon=True)
+        self._streamer.start()
+
+    def _stream(self) -> None:
+        while not self._stop_stream.wait(0.02):
+            if self.streaming:
+                self.publish_command()
 
     # --- processes ---------------------------------------------------------------------
     def _spawn(self, name: str, args: list[str]) -> None:
@@ -213,6 +223,8 @@ class Rig:
         if self.emu is not None:
             self.emu.stop()
         if self.ctx is not None:
+            self._stop_stream.set()
+            self._streamer.join(timeout=5)
             self.node.destroy_node()
             self.ex.shutdown()
             rclpy.shutdown(context=self.ctx)
@@ -244,10 +256,6 @@ class Rig:
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             self.ex.spin_once(timeout_sec=0.01)
-            now = time.monotonic()
-            if self.streaming and now - self._last_pub > 0.02:
-                self._last_pub = now
-                self.publish_command()
             try:
                 if pred():
                     return

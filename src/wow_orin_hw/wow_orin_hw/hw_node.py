@@ -60,6 +60,7 @@ from wow_orin_hw.safety import Mode, MotorHealth, Safety, SafetyConfig
 from wow_orin_hw.transport import TransportError
 from wow_orin_hw.trips import StepDetector, TrackingDetector
 from wow_orin_hw.usage import USAGE
+from wow_orin_runtime.arrival import arrival_age_s
 from wow_orin_runtime.lifecycle import ParameterError, run_node
 
 NAN = float("nan")
@@ -214,7 +215,8 @@ class HwNode(Node):
         self.pub_description.publish(String(data=build_urdf(self.params.thigh, self.params.shin)))
         self.pub_mode = self.create_publisher(String, HARDWARE_MODE_TOPIC, latched)
         self._publish_mode()
-        self.create_subscription(JointState, "joint_commands", self.on_command,
+        # rclpy passes (msg, MessageInfo) to a two-argument callback; its stub knows one.
+        self.create_subscription(JointState, "joint_commands", self.on_command,  # type: ignore[arg-type]
                                  QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
         for name, fn in (("~/idle", lambda: self._request(Mode.IDLE)),
                          ("~/damping", lambda: self._request(Mode.DAMPING)),
@@ -299,9 +301,10 @@ class HwNode(Node):
     def _now(self) -> float:
         return time.monotonic()
 
-    def on_command(self, msg: JointState) -> None:
+    def on_command(self, msg: JointState, info: dict[str, Any]) -> None:
+        """`info` is rclpy's MessageInfo: the watchdog counts from the command's arrival."""
         try:
-            why = self._parse_command(msg)
+            why = self._parse_command(msg, arrival_age_s(info))
         except Exception as e:  # noqa: BLE001 - bad input must never crash the node
             why = f"unreadable message: {e!r}"
         if why == _DAMPING:
@@ -318,7 +321,7 @@ class HwNode(Node):
                 self.safety.reject_command(why)
             self._flush_events()
 
-    def _parse_command(self, msg: JointState) -> str:
+    def _parse_command(self, msg: JointState, age_s: float = 0.0) -> str:
         """"" for a good command (now the targets), _DAMPING, or the reason for rejecting it
         (the contract: wow_orin_description.commands; unnamed joints keep their targets)."""
         try:
@@ -331,7 +334,7 @@ class HwNode(Node):
         self.cmd_q = [new if m else old for new, m, old in zip(cmd.position.tolist(), named, self.cmd_q, strict=True)]
         self.cmd_dq = [new if m else old for new, m, old in zip(cmd.velocity.tolist(), named, self.cmd_dq, strict=True)]
         self.cmd_tau = [new if m else old for new, m, old in zip(cmd.effort.tolist(), named, self.cmd_tau, strict=True)]
-        self.cmd_time = self._now()
+        self.cmd_time = self._now() - age_s
         self.last_was_damping_request = False
         self._commanded = True
         return ""
