@@ -31,13 +31,13 @@ if [ ! -f "$T/train.json" ]; then
     --warm-start results/deploy/teacher_wide_kernel/checkpoint_resume.pt --out "$T" "${resume[@]}" \
     >> "$T/train.log" 2>&1  # tracked: the log goes on across sessions and clones
 fi
-# distill saves only at its end, so its 1000 iterations run as four stages of 250 (each continues
-# the last stage's student with --init-from): a session's end loses one stage at most.
+# distill saves only at its end, so its 1000 iterations run as ten stages of 100 (each continues
+# the last stage's student with --init-from): a session's end loses one stage (about 8 min) at most.
 prev=(--warm-start results/locomotion/seed0/distill/student.pt)
-for n in 250 500 750 1000; do
+for n in 100 200 300 400 500 600 700 800 900 1000; do
   out=$T/distill_stages/$n; [ "$n" = 1000 ] && out=$T/distill_warm
   if [ ! -f "$out/student.pt" ]; then
-    run serl distill --run "$T" --iterations 250 "${prev[@]}" --out "$out" >> results/deploy/distill.log 2>&1
+    run serl distill --run "$T" --iterations 100 "${prev[@]}" --out "$out" >> results/deploy/distill.log 2>&1
   fi
   prev=(--init-from "$out/student.pt")
 done
