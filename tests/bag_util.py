@@ -82,6 +82,7 @@ def good_bag(path: Path, n: int = 60, compression: str = "zstd", chunk_bytes: in
     """A complete bag of n JointState + n Imu messages (several chunks), closed."""
     from bag_messages import FACTORIES
     from rclpy.serialization import serialize_message
+
     from wow_orin_bag.bag_writer import BagWriter
 
     bag = BagWriter(path, compression=compression, chunk_bytes=chunk_bytes)

@@ -17,6 +17,7 @@ from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 from mcap.writer import Writer
 from rclpy.serialization import serialize_message
+
 from wow_orin_bag.bag_reader import Bag
 from wow_orin_bag.bag_writer import BagWriter
 from wow_orin_bag.msgdefs import SEPARATOR, message_definition

@@ -16,6 +16,7 @@ import yaml
 from bag_util import BIN, cli, good_bag
 from mcap.reader import make_reader
 from mcap.writer import Writer
+
 from wow_orin_bag.bag_reader import Bag, BagError
 from wow_orin_bag.msgdefs import MsgDefError, import_message_class
 

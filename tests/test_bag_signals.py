@@ -11,6 +11,7 @@ import time
 
 import pytest
 from bag_util import BIN, Proc, cli, good_bag, publisher, record, signals_held
+
 from wow_orin_bag.bag_reader import Bag
 
 SIGNALS = [signal.SIGINT, signal.SIGTERM]

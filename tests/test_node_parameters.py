@@ -27,13 +27,20 @@ from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from std_srvs.srv import Trigger
 
+from wow_orin_hil.plant_node import PARAMETERS as HIL_PLANT
+from wow_orin_hw.imu_params import IMU_PARAMETERS as IMU
 from wow_orin_hw.params import PARAMETERS as HW
+from wow_orin_hw.vn100_emulator import Vn100Emulator
 from wow_orin_policy.node_parameters import PARAMETERS as POLICY
 from wow_orin_runtime.parameters import Param
 from wow_orin_sim.node_parameters import PARAMETERS as SIM
 
-TABLES = {"sim_node": ("wow_orin_sim", SIM), "hw_node": ("wow_orin_hw", HW),
+TABLES = {"sim_node": ("wow_orin_sim", SIM), "hw_node": ("wow_orin_hw", HW), "imu_node": ("wow_orin_hw", IMU),
+          "hil_plant": ("wow_orin_hil", HIL_PLANT),
           "policy_node": ("wow_orin_policy", POLICY)}  # policy last: test_undeclared_* reads its log
+NODE_NAMES = {"hil_plant": "wow_orin_hil"}  # the node's name where it is not the executable's
+# Where each executable's parameter table is documented: (file, its section's heading).
+PARAMETER_DOCS = {"hil_plant": ("src/wow_orin_hil/README.md", "## hil_plant parameters")}
 ROOT = Path(__file__).resolve().parents[1]
 HEAVY = ("torch", "mujoco", "rclpy")
 
@@ -101,16 +108,22 @@ class Nodes:
         self.output = ""  # the last stopped node's output
         self.proc: subprocess.Popen | None = None
         self.client: ParamClient | None = None
+        self.emu: Vn100Emulator | None = None  # imu_node's device, on a pty
 
     def get(self, exe: str) -> ParamClient:
         if exe != self.exe:
             self.close()
             env = {**os.environ, **ros_variables(f"{__name__}::{exe}", first_domain=101)}
             bundle = str(make_bundle(self.tmp / "b")) if exe == "policy_node" else ""
+            if exe == "imu_node":
+                self.emu = Vn100Emulator(rate_hz=50.0).start()
             extra = {"policy_node": {"bundle": bundle, "bundel": bundle, "sensor_timout": 0.2},  # two misspelt
-                     "hw_node": {"emulate": True}, "sim_node": {"real_time_factor": 0.5}}[exe]
+                     "hw_node": {"emulate": True}, "sim_node": {"real_time_factor": 0.5},
+                     "imu_node": {"port": self.emu.path if self.emu else "", "rate_hz": 50.0},
+                     "hil_plant": {"bus_config_out": str(self.tmp / "hil_bus.yaml"),
+                                   "imu_link": str(self.tmp / "hil_imu")}}[exe]
             self.exe, self.proc = exe, start(installed_exe(TABLES[exe][0], exe), env, *_args(extra))
-            self.client = ParamClient(int(env["ROS_DOMAIN_ID"]), f"/{exe}")
+            self.client = ParamClient(int(env["ROS_DOMAIN_ID"]), f"/{NODE_NAMES.get(exe, exe)}")
             self.client.ready()
         assert self.client is not None
         return self.client
@@ -121,7 +134,9 @@ class Nodes:
         if self.proc is not None:
             self.output = stop(self.proc)
             assert "Traceback" not in self.output, self.output[-3000:]
-        self.proc = self.client = None
+        if self.emu is not None:
+            self.emu.stop()
+        self.proc = self.client = self.emu = None
         self.exe = ""
 
 
@@ -208,15 +223,20 @@ def test_bag_tools_name_an_undeclared_override(ros_env, tmp_path) -> None:
     assert len(lines) == 1 and "'rate'" in lines[0], rec.stdout + rec.stderr
 
 
-def test_hw_node_refuses_an_undeclared_override(ros_env) -> None:
-    """A misspelt limit on the hardware node must not run with the default: exit 2, one line."""
-    r = subprocess.run([installed_exe("wow_orin_hw", "hw_node"), "--ros-args", "-p", "emulate:=true",
-                        "-p", "temperature_limt_c:=40"], env=ros_env, capture_output=True, text=True, timeout=60)
+@pytest.mark.parametrize(("exe", "override", "named"), [
+    ("hw_node", "temperature_limt_c:=40", "'temperature_limt_c' (did you mean 'temperature_limit_c'?)"),
+    ("imu_node", "mounting_rp:=[0.0, 0.0, 0.0]", "'mounting_rp' (did you mean 'mounting_rpy'?)")])
+def test_hardware_nodes_refuse_an_undeclared_override(ros_env, exe, override, named) -> None:
+    """A misspelt limit (or IMU frame) on a hardware node must not run with the default:
+    exit 2, one line, before any port opens."""
+    bus = ["-p", "emulate:=true"] if exe == "hw_node" else []
+    r = subprocess.run([installed_exe("wow_orin_hw", exe), "--ros-args", *bus, "-p", override], env=ros_env,
+                       capture_output=True, text=True, timeout=60)
     assert r.returncode == 2, r.stdout + r.stderr
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and lines[0].startswith("hw_node: error:"), r.stderr
-    assert "'temperature_limt_c' (did you mean 'temperature_limit_c'?)" in lines[0], lines[0]
-    assert "[INFO]" not in r.stdout + r.stderr  # no bus opened
+    assert len(lines) == 1 and lines[0].startswith(f"{exe}: error:"), r.stderr
+    assert named in lines[0], lines[0]
+    assert "[INFO]" not in r.stdout + r.stderr  # no bus or port opened
 
 
 @pytest.mark.parametrize("exe", list(TABLES))
@@ -268,9 +288,11 @@ def test_defaults_in_bounds() -> None:
 
 
 @pytest.mark.parametrize("exe", list(TABLES))
-def test_interfaces_md_lists_every_declared_parameter(exe) -> None:
-    """docs/interfaces.md's table of each node names every parameter the node declares."""
-    text = (ROOT / "docs" / "interfaces.md").read_text()
-    section = text.split(f"### {exe} parameters", 1)[1].split("\n## ", 1)[0].split("\n### ", 1)[0]
+def test_docs_list_every_declared_parameter(exe) -> None:
+    """The documented table of each node (docs/interfaces.md, or its package README) names
+    every parameter the node declares."""
+    doc, heading = PARAMETER_DOCS.get(exe, ("docs/interfaces.md", f"### {exe} parameters"))
+    text = (ROOT / doc).read_text()
+    section = text.split(heading, 1)[1].split("\n## ", 1)[0].split("\n### ", 1)[0]
     missing = [p.name for p in TABLES[exe][1] if f"`{p.name}`" not in section]
-    assert not missing, f"docs/interfaces.md, {exe}: {missing}"
+    assert not missing, f"{doc}, {exe}: {missing}"

@@ -107,6 +107,7 @@ def _clock_bag(path: Path) -> Path:
     """good_bag plus a recorded /clock holding sim time (0.005 s steps) while the log times
     are the recorder's wall clock (1e9 s): what a recording of a running sim holds."""
     from rclpy.serialization import serialize_message
+
     from wow_orin_bag.bag_writer import BagWriter
 
     bag = BagWriter(path / "b", compression="none")

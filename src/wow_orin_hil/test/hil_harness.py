@@ -13,9 +13,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from wow_orin_hil.plant_table import TRUE_TABLE, PlantTable, load_table
-
 from wow_orin_description import load_robot
+from wow_orin_hil.plant_table import TRUE_TABLE, PlantTable, load_table
 
 _ROOT_CONFTEST = Path(__file__).resolve().parents[3] / "tests" / "conftest.py"
 _spec = importlib.util.spec_from_file_location("_wow_orin_root_conftest", _ROOT_CONFTEST)

@@ -6,11 +6,11 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 import pytest
+
+from wow_orin_bringup import profiles
 from wow_orin_hil.cli import bundle_key, parse
 from wow_orin_hil.driver import hil_profile
 from wow_orin_hil.faults import FaultSpec, visits
-
-from wow_orin_bringup import profiles
 
 
 def test_the_full_profile_is_the_demos_and_sets_the_duration() -> None:

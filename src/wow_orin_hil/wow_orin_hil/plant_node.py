@@ -16,12 +16,20 @@ from pathlib import Path
 import numpy as np
 
 from wow_orin_runtime.lifecycle import ParameterError, run_node
-from wow_orin_runtime.parameters import declare
+from wow_orin_runtime.parameters import Param, ParameterTable
 
-USAGE = """usage: hil_plant [--ros-args -p name:=value ...]
+PARAMETERS = ParameterTable([
+    Param("bundle", "", str, "design bundle the plant is built for (empty: bundles/wow_orin_serl)"),
+    Param("plant_table", "", str, "wiring table YAML (empty: the true one)"),
+    Param("bus_config_out", "/tmp/wow_orin_hil_bus.yaml", str, "where the bus map for hw_node is written"),
+    Param("imu_link", "/tmp/wow_orin_hil_imu", str, "symlink to the emulated VN-100's pty (imu_node's port)"),
+    Param("seed", 0, int, "power-up rotor turns and IMU noise", lo=0),
+], read_only_reason="the plant, its ptys and its bus map are built with them at start")
 
-The HIL plant: emulated A1 buses and VN-100 on ptys, driven by a MuJoCo Wow Orin.
-Parameters: bundle, plant_table, bus_config_out, imu_link, seed."""
+USAGE = PARAMETERS.usage("""usage: hil_plant [--ros-args -p name:=value ...]
+
+The HIL plant: emulated A1 buses and VN-100 on ptys, driven by a MuJoCo Wow Orin; publishes
+/clock and ground-truth /odom after every plant step.""")
 
 
 def make_node():
@@ -35,11 +43,9 @@ def make_node():
     from wow_orin_policy.bundle import load_bundle
 
     node = HilNode(None)  # no profile: /cmd_vel zero until a user drives it
-    bundle = declare(node, "bundle", "", str, "design bundle (default bundles/wow_orin_serl)")
-    table = declare(node, "plant_table", "", str, "wiring table (default: the true one)")
-    out = declare(node, "bus_config_out", "/tmp/wow_orin_hil_bus.yaml", str, "bus map for hw_node")
-    link = declare(node, "imu_link", "/tmp/wow_orin_hil_imu", str, "symlink to the VN-100 pty")
-    seed = declare(node, "seed", 0, int, "power-up turns and IMU noise")
+    v = PARAMETERS.declare_all(node)
+    PARAMETERS.attach(node)
+    bundle, table, out, link, seed = (v[k] for k in ("bundle", "plant_table", "bus_config_out", "imu_link", "seed"))
     spec = load_robot()
     try:
         b = load_bundle(find_bundle(bundle or None))

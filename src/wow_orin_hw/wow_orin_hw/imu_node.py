@@ -32,12 +32,18 @@ from sensor_msgs.msg import Imu
 
 from wow_orin_description import load_robot
 from wow_orin_hw.imu_frames import rotate_covariance, rpy_matrix, to_imu_link
-from wow_orin_hw.imu_params import ACCEL_VARIANCE, GYRO_VARIANCE, ROLL_PITCH_VARIANCE, YAW_VARIANCE, ImuParams
+from wow_orin_hw.imu_params import (
+    ACCEL_VARIANCE,
+    GYRO_VARIANCE,
+    IMU_PARAMETERS,
+    ROLL_PITCH_VARIANCE,
+    YAW_VARIANCE,
+    ImuParams,
+)
 from wow_orin_hw.params import clip
 from wow_orin_hw.usage import IMU_USAGE
 from wow_orin_hw.vn100_protocol import COMMON_FIELDS, FIELDS, PacketReader, ascii_message
 from wow_orin_runtime.lifecycle import ParameterError, run_node
-from wow_orin_runtime.parameters import declare
 
 READ_TIMEOUT_S = 0.005  # the loop wakes at least this often to check for a stale stream
 REOPEN_S = 1.0
@@ -142,19 +148,11 @@ class ImuNode(Node):
 
     # --- parameters and port -----------------------------------------------------------
     def _read_parameters(self) -> ImuParams:
-        d = ImuParams()
-
-        def declared(name: str) -> Any:
-            default = getattr(d, name)
-            kind = list if isinstance(default, tuple) else type(default)
-            v = declare(self, name, list(default) if kind is list else default, kind,
-                        "see the wow_orin_hw README")
-            return tuple(v) if kind is list else v
-
-        return ImuParams(port=declared("port"), baud=declared("baud"), rate_hz=declared("rate_hz"),
-                         configure=declared("configure"), mounting_rpy=declared("mounting_rpy"),
-                         latency_s=declared("latency_s"), stale_timeout_s=declared("stale_timeout_s"),
-                         diagnostics_rate_hz=declared("diagnostics_rate_hz")).check()
+        """Typed by the table (a wrong type, bound or undeclared name is one line naming it),
+        then the checks that join two parameters; a run-time change is refused as read-only."""
+        v = IMU_PARAMETERS.declare_all(self)
+        IMU_PARAMETERS.attach(self)
+        return ImuParams(**{**v, "mounting_rpy": tuple(v["mounting_rpy"])}).check()
 
     def _open(self, fatal: bool = False) -> bool:
         try:

@@ -1,4 +1,6 @@
-"""imu_node's parameters as one typed, validated value, and the VN-100's datasheet figures.
+"""imu_node's parameters, declared once (`IMU_PARAMETERS`: its `--help`, its declaration,
+its answer to a run-time change) and gathered into one typed, validated value (`ImuParams`,
+with the checks that join two parameters), and the VN-100's datasheet figures.
 
 Every bound is checked before the port opens, so a bad value is one line naming the
 parameter and exit code 2 (`ParameterError`).
@@ -11,7 +13,7 @@ from dataclasses import dataclass
 
 from wow_orin_hw.vn100_protocol import COMMON_FIELDS, FIELD_SIZES, FIELDS, IMU_RATE_HZ
 from wow_orin_runtime.lifecycle import ParameterError
-from wow_orin_runtime.parameters import short
+from wow_orin_runtime.parameters import Param, ParameterTable, short
 
 BAUDS = (9600, 19200, 38400, 57600, 115200, 128000, 230400, 460800, 921600)  # the VN-100's
 MAX_LATENCY_S = 0.1
@@ -39,7 +41,7 @@ def packet_bytes(fields: tuple[str, ...] = COMMON_FIELDS) -> int:
 
 @dataclass(frozen=True)
 class ImuParams:
-    """imu_node's parameters (names, defaults and meaning: the package README)."""
+    """imu_node's parameters (names, defaults, bounds and meaning: `IMU_PARAMETERS`)."""
 
     port: str = "/dev/ttyUSB3"  # the shipped bus map has the A1 buses on ttyUSB0..2
     baud: int = 921600
@@ -91,3 +93,25 @@ class ImuParams:
             if not (math.isfinite(v) and (v > lo if lo_open else v >= lo) and v <= hi):
                 raise ParameterError(f"parameter {name!r} must be in [{lo:g}, {hi:g}], got {short(v)}")
         return self
+
+
+_D = ImuParams()
+IMU_PARAMETERS = ParameterTable([
+    Param("port", _D.port, str, "the VN-100's serial device (the shipped bus map has the A1 buses on ttyUSB0..2)"),
+    Param("baud", _D.baud, int, "the rate the device is set to (factory 115200), baud", lo=BAUDS[0], hi=BAUDS[-1],
+          bounds=f"one of {', '.join(map(str, BAUDS))}; rate_hz packets fill at most "
+                 f"{100 * WIRE_MARGIN:.0f} % of the line"),
+    Param("rate_hz", _D.rate_hz, float, "binary output rate (register 75's divisor of the 800 Hz IMU rate), Hz",
+          lo=0.0, lo_open=True, hi=IMU_RATE_HZ, bounds="800 / n"),
+    Param("configure", _D.configure, bool, "write registers 6 and 75 (binary output 1) at start; false leaves "
+          "the device's saved configuration alone"),
+    Param("mounting_rpy", list(_D.mounting_rpy), list, "the device axes in imu_link (URDF roll, pitch, yaw), rad",
+          bounds="3 finite angles"),
+    Param("latency_s", _D.latency_s, float, "device latency from sample to first byte, subtracted from the stamp, s",
+          lo=0.0, hi=MAX_LATENCY_S),
+    Param("stale_timeout_s", _D.stale_timeout_s, float, "no valid sample this long: /diagnostics ERROR stale, s",
+          lo=0.0, lo_open=True, hi=MAX_STALE_S, bounds="at least 2 / rate_hz"),
+    Param("diagnostics_rate_hz", _D.diagnostics_rate_hz, float, "/diagnostics rate, Hz (0: none)", lo=0.0,
+          hi=MAX_DIAGNOSTICS_RATE_HZ),
+], read_only_reason="the port is opened, the device configured and the frame set with them at start",
+   refuse_undeclared=True)  # a misspelt mounting_rpy would hand the policy a wrong frame
