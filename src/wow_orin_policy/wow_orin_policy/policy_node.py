@@ -56,6 +56,7 @@ from wow_orin_description import commands, load_robot
 from wow_orin_policy import observation as obs_lib
 from wow_orin_policy.bundle import BundleError, load_bundle
 from wow_orin_policy.estimator import VelocityFilter
+from wow_orin_policy.fault_log import ThrottledFaultLog
 from wow_orin_policy.networks import ACTION_DIM
 from wow_orin_policy.node_parameters import PARAMETERS, USAGE
 from wow_orin_policy.sensor_watch import STEADY_WATCH_S, SteadySensorWatch
@@ -119,7 +120,8 @@ class PolicyNode(Node):
         self.command = np.zeros(3)
         self.rx_cmd = -math.inf  # node clock of the last good /cmd_vel
         self.cmd_timed_out = False
-        self.logged: dict[str, float] = {}  # fault text -> steady time it was last logged
+        self.fault_log = ThrottledFaultLog(lambda text: self.get_logger().warn(f"{self.mode.value}: {text}"),
+                                           LOG_EVERY_S)
         robot = load_robot()
         self.lower = np.array([robot.joint(n).lower for n in self.names])
         self.upper = np.array([robot.joint(n).upper for n in self.names])
@@ -208,11 +210,7 @@ class PolicyNode(Node):
     def _log_fault(self, text: str) -> None:
         """Every fault goes to the log, not only to /diagnostics: a new one at once, the same
         one again every LOG_EVERY_S (steady clock, so a stopped /clock cannot silence it)."""
-        now = self._steady_now()
-        if now - self.logged.get(text, -math.inf) >= LOG_EVERY_S:
-            self.logged = {k: v for k, v in self.logged.items() if now - v < LOG_EVERY_S}
-            self.logged[text] = now
-            self.get_logger().warn(f"{self.mode.value}: {text}")
+        self.fault_log(text, self._steady_now())
 
     def _refuse_input(self, text: str) -> None:
         self.input_fault = text
