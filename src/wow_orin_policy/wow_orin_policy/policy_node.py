@@ -45,7 +45,8 @@ import torch
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
-from rclpy.clock import Clock, ClockType
+from rclpy.clock import Clock, ClockType, JumpThreshold, TimeJump
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import Imu, JointState
@@ -64,6 +65,8 @@ from wow_orin_runtime.argtypes import short
 from wow_orin_runtime.lifecycle import ParameterError, run_node
 
 DIAG_PERIOD_S = 0.5
+CLOCK_BACK = ("the node clock jumped back (another /clock publisher in this domain? a bag looping?): "
+              "sensor ages and stamps are judged on it")
 LOG_EVERY_S = 5.0  # the same fault is logged again after this long (a new one at once)
 _show = short  # a value for the log: abbreviated, never formatted whole
 
@@ -122,6 +125,13 @@ class PolicyNode(Node):
         self.cmd_timed_out = False
         self.fault_log = ThrottledFaultLog(lambda text: self.get_logger().warn(f"{self.mode.value}: {text}"),
                                            LOG_EVERY_S)
+        # Time going back (two /clock publishers in one domain, a bag looping) is logged: ages and
+        # filter stamps are judged on this clock (the filter resets on a stamp step back).
+        self.clock_jumps_back = 0
+        self.clock_jump_last_s = 0.0
+        self._jump_handle = self.get_clock().create_jump_callback(
+            JumpThreshold(min_forward=None, min_backward=Duration(nanoseconds=-1), on_clock_change=False),
+            post_callback=self._on_clock_jump)
         robot = load_robot()
         self.lower = np.array([robot.joint(n).lower for n in self.names])
         self.upper = np.array([robot.joint(n).upper for n in self.names])
@@ -211,6 +221,13 @@ class PolicyNode(Node):
         """Every fault goes to the log, not only to /diagnostics: a new one at once, the same
         one again every LOG_EVERY_S (steady clock, so a stopped /clock cannot silence it)."""
         self.fault_log(text, self._steady_now())
+
+    def _on_clock_jump(self, jump: TimeJump) -> None:
+        """One log line per LOG_EVERY_S (the text is the same at every jump), the count in
+        /diagnostics."""
+        self.clock_jumps_back += 1
+        self.clock_jump_last_s = jump.delta.nanoseconds * 1e-9
+        self._log_fault(CLOCK_BACK)
 
     def _refuse_input(self, text: str) -> None:
         self.input_fault = text
@@ -533,7 +550,9 @@ class PolicyNode(Node):
         values = {"mode": self.mode.name.lower(), "reason": self.reason, "policy_steps": str(self.steps),
                   "inference_ms": f"{self.infer_ms:.3f}", "bundle": str(self.bundle.path),
                   "max_tilt": f"{self.params['max_tilt']:g}",
-                  "cmd_vel_timeout": f"{self.params['cmd_vel_timeout']:g}"}
+                  "cmd_vel_timeout": f"{self.params['cmd_vel_timeout']:g}",
+                  "clock_jumps_back": str(self.clock_jumps_back),
+                  "clock_jump_last_s": f"{self.clock_jump_last_s:.6f}"}
         st.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         arr = DiagnosticArray(status=[st])
         arr.header.stamp = self.get_clock().now().to_msg()
