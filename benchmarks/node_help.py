@@ -14,7 +14,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-NODES = [("wow_orin_sim", "sim_node"), ("wow_orin_policy", "policy_node"), ("wow_orin_hw", "hw_node")]
+NODES = [("wow_orin_sim", "sim_node"), ("wow_orin_policy", "policy_node"), ("wow_orin_hw", "hw_node"),
+         ("wow_orin_hw", "imu_node"), ("wow_orin_hil", "hil_plant")]
 
 
 def main() -> None:
