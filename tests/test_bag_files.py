@@ -289,8 +289,9 @@ def test_parameter_yamls_match_sim_node():
     assert "bus_config" in hw
     assert set(hw) <= {p.name for p in HW}  # hw_node refuses an undeclared override
     imu = yaml.safe_load((PKG / "config" / "hw.yaml").read_text())["imu_node"]["ros__parameters"]
-    imu_src = (ROOT / "src/wow_orin_hw/wow_orin_hw/imu_node.py").read_text()
-    assert "port" in imu and set(imu) <= set(re.findall(r'declared\("(\w+)"\)', imu_src)), set(imu)
+    from wow_orin_hw.imu_params import IMU_PARAMETERS
+
+    assert "port" in imu and set(imu) <= {p.name for p in IMU_PARAMETERS}, set(imu)  # refused otherwise
 
 
 def test_message_factories_are_distinct():

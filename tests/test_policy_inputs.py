@@ -190,19 +190,6 @@ def test_a_stopped_clock_damps_on_the_steady_clock_a_slow_one_does_not(node) -> 
     c.wait(lambda: "has /clock stopped?" in node.text(), 10, "the log line")
 
 
-def test_a_clock_that_jumps_back_is_logged(node) -> None:
-    """Two /clock publishers in one domain jumped the clock back 401 times in 4 s with nothing
-    logged: the node names it in its log (throttled) and counts it in /diagnostics."""
-    c = node.c
-    c.run(0.2, paced=True)
-    for _ in range(3):
-        c.t -= 0.5
-        c.run(0.1, paced=True)
-    c.wait(lambda: any(int(d.get("clock_jumps_back", "0")) >= 3 for d in c.diag[-3:]), 20, "the count")
-    c.wait(lambda: "the node clock jumped back" in node.text(), 10, "the log line")
-    assert "[WARN]" in next(ln for ln in node.text().splitlines() if "jumped back" in ln)
-
-
 def test_a_held_up_node_reads_its_queue_before_it_judges_silence(node) -> None:
     """The node's process held up for 1.5 s (a loaded machine) while the sim plays on: its
     first callback after that is the overdue steady-clock timer, before the samples queued
@@ -220,6 +207,19 @@ def test_a_held_up_node_reads_its_queue_before_it_judges_silence(node) -> None:
     c.run(0.5, paced=True)
     assert not any(d["mode"] == "damping" for d in c.diag[n:]), [d["reason"] for d in c.diag[n:] if d["reason"]]
     assert c.diag[-1]["mode"] == "policy", c.diag[-1]
+
+
+def test_a_clock_that_jumps_back_is_logged(node) -> None:
+    """Two /clock publishers in one domain jumped the clock back 401 times in 4 s with nothing
+    logged: the node names it in its log (throttled) and counts it in /diagnostics."""
+    c = node.c
+    c.run(0.2, paced=True)
+    for _ in range(3):
+        c.t -= 0.5
+        c.run(0.1, paced=True)
+    c.wait(lambda: any(int(d.get("clock_jumps_back", "0")) >= 3 for d in c.diag[-3:]), 20, "the count")
+    c.wait(lambda: "the node clock jumped back" in node.text(), 10, "the log line")
+    assert "[WARN]" in next(ln for ln in node.text().splitlines() if "jumped back" in ln)
 
 
 def test_waiting_logs_a_fallen_robot_and_no_ramp_starts_beyond_the_joint_limits(ros_env, tmp_path) -> None:

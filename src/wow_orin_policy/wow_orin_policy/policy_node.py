@@ -125,13 +125,7 @@ class PolicyNode(Node):
         self.cmd_timed_out = False
         self.fault_log = ThrottledFaultLog(lambda text: self.get_logger().warn(f"{self.mode.value}: {text}"),
                                            LOG_EVERY_S)
-        # Time going back (two /clock publishers in one domain, a bag looping) is logged: ages and
-        # filter stamps are judged on this clock (the filter resets on a stamp step back).
-        self.clock_jumps_back = 0
-        self.clock_jump_last_s = 0.0
-        self._jump_handle = self.get_clock().create_jump_callback(
-            JumpThreshold(min_forward=None, min_backward=Duration(nanoseconds=-1), on_clock_change=False),
-            post_callback=self._on_clock_jump)
+        self._watch_clock_jumps()
         robot = load_robot()
         self.lower = np.array([robot.joint(n).lower for n in self.names])
         self.upper = np.array([robot.joint(n).upper for n in self.names])
@@ -221,6 +215,15 @@ class PolicyNode(Node):
         """Every fault goes to the log, not only to /diagnostics: a new one at once, the same
         one again every LOG_EVERY_S (steady clock, so a stopped /clock cannot silence it)."""
         self.fault_log(text, self._steady_now())
+
+    def _watch_clock_jumps(self) -> None:
+        """Time going back (two /clock publishers in one domain, a bag looping) is logged:
+        sensor ages are judged on this clock."""
+        self.clock_jumps_back = 0
+        self.clock_jump_last_s = 0.0
+        self._jump_handle = self.get_clock().create_jump_callback(
+            JumpThreshold(min_forward=None, min_backward=Duration(nanoseconds=-1), on_clock_change=False),
+            post_callback=self._on_clock_jump)
 
     def _on_clock_jump(self, jump: TimeJump) -> None:
         """One log line per LOG_EVERY_S (the text is the same at every jump), the count in
