@@ -19,7 +19,8 @@ def test_fault_mid_stride_damps_within_its_bound(tmp_path, bench, fault) -> None
     assert f is not None and f["spec"] == fault, r
     assert r["outcome"] == "damped", r
     assert f["detected"], r
-    # cycles, sim s or wall s, as the detector counts; the whole record when it misses
+    # cycles or sim s, as the detector counts; the whole record when it misses
     assert f["measured"] <= f["bound"], json.dumps(f)
+    assert not f.get("early"), json.dumps(f)  # the watchdog waited for its deadline
     assert r["ended_idle"], r
     assert r["tracebacks"] == [], r

@@ -6,7 +6,11 @@ policy_node SIGKILL.
 The latency is measured at the emulator: from the injection to the first packet of a
 healthy motor that carries no stiffness (K_P = 0: damping), counted in bus cycles (that
 motor's visits in its bus's packet order: a retry, sent when a loaded machine answers late,
-is the same visit), in plant steps (sim time) or in steady-clock time, as the detector counts.
+is the same visit), or in plant steps (sim time), as the detector counts. hw_node's watchdog
+counts from the last command's arrival: its bus cycles are counted from that arrival plus
+`watchdog_timeout_s` (the deadline), so the bound states what the watchdog promises (it trips
+in the first cycle past the deadline) whatever a loaded machine does to the wall time; the
+wall time is reported beside it, and a trip before the deadline is a failure of its own.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from typing import Any
 from wow_orin_hw.a1_protocol import MODE_FOC
 
 KINDS = ("no_reply", "crc_burst", "overheat", "imu_silent", "policy_killed")
+EARLY_SLACK_S = 0.02  # a watchdog trip this long before its deadline (arrival stamps apart) is early
 DEFAULT_MOTOR = "bus1/0"  # left_knee on the shipped wiring: loaded in every step
 REFERENCE_MOTOR = "bus0/0"  # a healthy motor whose packets count the bus cycles
 CRC_BURST_CYCLES = 20
@@ -39,7 +44,7 @@ class FaultSpec:
 
     @property
     def unit(self) -> str:
-        return {"imu_silent": "sim_s", "policy_killed": "wall_s"}.get(self.kind, "cycles")
+        return "sim_s" if self.kind == "imu_silent" else "cycles"
 
     def bound(self, hw: dict[str, Any], policy_dt: float, sensor_timeout: float, retries: int) -> float:
         """The detector's stated bound, in `unit` (`retries`: the bus's extra attempts per cycle)."""
@@ -56,7 +61,10 @@ class FaultSpec:
             return 1 + 3
         if self.kind == "imu_silent":
             return sensor_timeout + 2 * policy_dt + 2 * period
-        return hw["watchdog_timeout_s"] + 3 * period
+        # policy_killed, counted from the watchdog's deadline: the cycle in progress (+1), the
+        # one that trips (+1), the damping packet in the next (+1), and the few ms between
+        # this process's arrival stamp of the last command and hw_node's (+1).
+        return 1 + 1 + 1 + 1
 
     def motor_control(self) -> dict[str, Any]:
         """The A1 emulator's control document that injects a motor fault."""

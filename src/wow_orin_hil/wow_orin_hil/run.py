@@ -16,6 +16,7 @@ from wow_orin_description import load_robot
 from wow_orin_description.commands import ACTIVE
 from wow_orin_hil.faults import (
     CRC_BURST_CYCLES,
+    EARLY_SLACK_S,
     REFERENCE_MOTOR,
     FaultSpec,
     first_damping_packet,
@@ -232,7 +233,12 @@ class Run:
         # past it, the packet count: an upper bound, never an undercount.
         complete = any(t <= t0 for t, mid in on_bus if mid == ref.motor_id)
         cycles = visits(on_bus, ref.motor_id, t0, pkt["t"]) if complete else pkt["n"] - n0
-        measured = {"cycles": cycles, "sim_s": sim, "wall_s": pkt["t"] - t0}[fault.unit]
+        measured: float = sim if fault.unit == "sim_s" else cycles
+        if fault.kind == "policy_killed":  # hw_node's cycles from its watchdog's deadline
+            deadline = self.rec.arrived_wall + HW["watchdog_timeout_s"]
+            measured = visits(on_bus, ref.motor_id, deadline, pkt["t"])
+            out["deadline_s"] = round(deadline - t0, 4)  # from the kill
+            out["early"] = pkt["t"] < deadline - EARLY_SLACK_S
         if faulted is not None:  # its packets, retries included: what the detector counted
             out["faulted_motor_packets"] = faulted.commands - f0
         if fault.kind == "policy_killed" and self.rec.commands:
@@ -242,7 +248,7 @@ class Run:
         return {**out, "detected": True, "measured": measured, "cycles": cycles,
                 "reference_packets": pkt["n"] - n0,
                 "sim_s": round(sim, 4), "wall_s": round(pkt["t"] - t0, 4),
-                "within_bound": measured <= out["bound"] + 1e-9}
+                "within_bound": measured <= out["bound"] + 1e-9 and not out.get("early", False)}
 
     # --- figures -------------------------------------------------------------------------
     def command_latency(self) -> tuple[dict[str, float | None], dict[str, float | None]]:

@@ -38,6 +38,7 @@ from wow_orin_bringup.profiles import Profile
 from wow_orin_description.commands import ACTIVE, HARDWARE_MODE_TOPIC
 from wow_orin_hil.plant import LATENCY_JOINT, Plant
 from wow_orin_hw.config import load_bus_map
+from wow_orin_runtime.arrival import arrival_age_s
 from wow_orin_sim.engine import Readouts
 from wow_orin_sim.sim_node import fill_odom
 
@@ -110,6 +111,7 @@ class HilNode(Node):
         self.packet_carries: Callable[[float], bool] | None = None
         self.target_timeouts = 0  # commands the clock went on without (TARGET_WAIT_S)
         self.heard_wall = -math.inf  # steady s the newest command was heard
+        self.arrived_wall = -math.inf  # steady s the middleware received it (hw_node's watchdog counts from there)
         self.between_ticks_opens = 0  # tick intervals the clock went on without a fresh IMU sample
         self.between_open = False
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -120,7 +122,8 @@ class HilNode(Node):
         self.pub_cmd = self.create_publisher(Twist, "/cmd_vel", 10)
         self.create_subscription(String, HARDWARE_MODE_TOPIC, self._on_mode, latched)
         self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, QoSProfile(depth=50))
-        self.create_subscription(JointState, "/joint_commands", self._on_command, reliable)
+        self.create_subscription(JointState, "/joint_commands", self._on_command,  # type: ignore[arg-type]
+                                 reliable)  # rclpy passes MessageInfo to a 2-argument callback
         self.create_subscription(Imu, "/imu/data", self._on_imu, qos_profile_sensor_data)
         self.hw_services = {name: self.create_client(Trigger, f"/hw_node/{name}")
                             for name in ("activate", "calibrate")}
@@ -216,8 +219,9 @@ class HilNode(Node):
     def _on_imu(self, m: Imu) -> None:
         self.last_imu_s = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
 
-    def _on_command(self, m: JointState) -> None:
+    def _on_command(self, m: JointState, info: dict[str, Any]) -> None:
         self.heard_wall, self.between_open = time.monotonic(), False
+        self.arrived_wall = self.heard_wall - arrival_age_s(info)
         self.last_command_s = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
         self.last_command_ns = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
         if len(m.position) and LATENCY_JOINT in m.name:
