@@ -223,7 +223,8 @@ class Client:
         return fut.result()
 
     def close(self) -> None:
-        self.executor.shutdown(timeout_sec=1.0)
+        self.executor.shutdown(timeout_sec=10.0)
+        self.thread.join(timeout=10.0)  # spin has returned: the context may go (a loaded machine)
         self.node.destroy_node()
         rclpy.shutdown(context=self.ctx)
 

@@ -54,7 +54,8 @@ class GroundTruth:
                                       QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE))
         self.ex = SingleThreadedExecutor(context=self.ctx)
         self.ex.add_node(self.node)
-        threading.Thread(target=self.ex.spin, daemon=True).start()
+        self.thread = threading.Thread(target=self.ex.spin, daemon=True)
+        self.thread.start()
 
     def _on_odom(self, m: Odometry) -> None:
         with self.lock:
@@ -78,7 +79,8 @@ class GroundTruth:
         return float(np.mean(v))
 
     def close(self) -> None:
-        self.ex.shutdown(timeout_sec=1.0)
+        self.ex.shutdown(timeout_sec=10.0)
+        self.thread.join(timeout=10.0)  # spin has returned: the context may go (a loaded machine)
         self.node.destroy_node()
         rclpy.shutdown(context=self.ctx)
 

@@ -89,7 +89,8 @@ class ParamClient:
         return self._result(cli.call_async(Trigger.Request()), service)
 
     def close(self) -> None:
-        self.ex.shutdown(timeout_sec=1.0)
+        self.ex.shutdown(timeout_sec=10.0)
+        self.thread.join(timeout=10.0)  # spin has returned: the context may go (a loaded machine)
         self.node.destroy_node()
         rclpy.shutdown(context=self.ctx)
 

@@ -37,7 +37,8 @@ class Listener:
                                           QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT))
         self.ex = SingleThreadedExecutor(context=self.ctx)
         self.ex.add_node(self.node)
-        threading.Thread(target=self.ex.spin, daemon=True).start()
+        self.thread = threading.Thread(target=self.ex.spin, daemon=True)
+        self.thread.start()
 
     def _on_clock(self, m: Clock) -> None:
         with self.lock:
@@ -58,7 +59,8 @@ class Listener:
             time.sleep(0.02)
 
     def close(self) -> None:
-        self.ex.shutdown(timeout_sec=1.0)
+        self.ex.shutdown(timeout_sec=10.0)
+        self.thread.join(timeout=10.0)  # spin has returned: the context may go (a loaded machine)
         self.node.destroy_node()
         rclpy.shutdown(context=self.ctx)
 
