@@ -54,14 +54,15 @@ def test_a_stall_with_no_samples_after_it_damps_after_the_grace() -> None:
     now = watch_until(w, 0.5, rx=0.5)
     woke = now + 1.5
     assert w.check(woke, {"/joint_states": 0.5}) == ""
-    assert "stale" in w.check(woke + STALL_S, {"/joint_states": 0.5})
+    assert w.check(woke + STALL_S, {"/joint_states": 0.5}) == ""  # its whole timeout to be heard again
+    assert "stale" in w.check(woke + TIMEOUT, {"/joint_states": 0.5})
 
 
 def test_a_node_that_is_always_late_is_still_judged() -> None:
-    """Checks 0.3 s apart (each one a 'stall'): the grace is given once, never twice in a
-    row, so silence is reported on the next check."""
+    """Checks 0.3 s apart (each one a 'stall'): the grace (one timeout) is given once, never
+    twice in a row, so silence is reported on the first check after it ends."""
     w = SteadySensorWatch(TIMEOUT)
     assert w.check(0.0, {"/joint_states": 0.0}) == ""
-    faults = [w.check(1.2 + 0.3 * k, {"/joint_states": 0.0}) for k in range(4)]
-    assert faults[0] == "" and "stale" in faults[1]
-    assert sum(bool(f) for f in faults) == 2  # every other check
+    faults = [w.check(1.2 + 0.3 * k, {"/joint_states": 0.0}) for k in range(6)]  # 1.2 .. 2.7 s
+    assert not any(faults[:4]) and "stale" in faults[4]  # the grace ran from 1.2 to 2.2 s
+    assert sum(bool(f) for f in faults) == 1  # the next check is a stall given its grace again

@@ -4,8 +4,9 @@ Under use_sim_time a dead sim stops /clock, so the node-clock age check never fi
 one runs on wall time with a wider bound (a slow sim's pauses are shorter than it). A node
 that was itself held up (CPU starvation, SIGSTOP) wakes to its overdue timers before the
 samples queued meanwhile are read; judging then would call its own absence sensor silence.
-So after a stall the check waits a grace window for the queue to drain, once: a node that is
-always late is judged on its next check and still damps.
+So after a stall the sensors get one whole timeout to be heard again (on a loaded 2-core
+machine the middleware's own threads, stopped too, took more than 0.2 s to hand the queue
+over), once: a node that is always late is judged when that window ends and still damps.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ class SteadySensorWatch:
         self._checked = now
         if stalled and not self._skipped:
             self._skipped = True
-            self._grace_until = now + STALL_S
+            self._grace_until = now + max(STALL_S, self.timeout_s)
             return ""
         if now < self._grace_until:
             return ""  # the samples queued during the stall are being read
