@@ -49,5 +49,6 @@ def test_the_bus_cycle_bound_counts_a_late_reply_per_attempt_before_the_injectio
     hw = {"rate_hz": 200.0, "max_consecutive_failures": 6, "watchdog_timeout_s": 1.0}
     assert FaultSpec("no_reply").bound(hw, 0.02, 0.25, retries=1) == 10
     assert FaultSpec("crc_burst").bound(hw, 0.02, 0.25, retries=0) == 9
+    assert FaultSpec("overheat").bound(hw, 0.02, 0.25, retries=1) == 5  # a late reply per attempt too
     assert FaultSpec("policy_killed").bound(hw, 0.02, 0.25, retries=1) == 4  # cycles past the watchdog deadline
     assert FaultSpec("policy_killed").unit == "cycles"

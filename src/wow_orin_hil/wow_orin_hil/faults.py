@@ -57,8 +57,8 @@ class FaultSpec:
         # tripped (+1).
         if self.kind in ("no_reply", "crc_burst"):
             return hw["max_consecutive_failures"] + 3 + retries
-        if self.kind == "overheat":
-            return 1 + 3
+        if self.kind == "overheat":  # detected in one cycle, with the same three terms
+            return 1 + 3 + retries
         if self.kind == "imu_silent":
             return sensor_timeout + 2 * policy_dt + 2 * period
         # policy_killed, counted from the watchdog's deadline: the cycle in progress (+1), the
