@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import threading
+import time
 import tty
 import uuid
 
@@ -102,6 +104,55 @@ def test_disconnected_motor_fails_every_cycle(pty_rig) -> None:
     emu.apply_control({"motors": {}})
     run(driver, 1)
     assert driver.stats(8).consecutive_failures == 0
+
+
+def test_a_hung_bus_counts_as_failed_cycles_for_its_motors() -> None:
+    """A bus thread stuck past the cycle budget (a USB-serial driver blocked in a write)
+    is skipped; its motors get no command and are not heard, so each skipped cycle counts
+    as a failed one for them, and a bus that hangs for good trips the safety like a silent
+    motor; once it answers in time again the count starts over."""
+    raw = load_bus_map().to_dict()
+    raw["polling"] = "threads"
+    for b in raw["buses"]:
+        b["reply_timeout_s"] = 0.01
+    emu = Emulator(parse_bus_map(raw), frozen=True).start()
+    driver = A1Driver(emu.host_bus_map())
+    stuck, release = driver.buses.workers[1], threading.Event()
+    healthy_poll = stuck.poll_values
+    on_bus1 = [i for i, (bi, _) in enumerate(driver.slots) if bi == 1]
+    try:
+        run(driver, 1)
+        assert [driver.failed_cycles(i) for i in range(N)] == [0] * N
+
+        def hung(*args):
+            release.wait(10.0)
+            return healthy_poll(*args)
+
+        stuck.poll_values = hung
+        for k in (1, 2, 3):
+            r = run(driver, 1)
+            assert [r.feedback[i] for i in on_bus1] == [None] * len(on_bus1)
+            assert [driver.failed_cycles(i) for i in on_bus1] == [k] * len(on_bus1)
+            assert all(driver.failed_cycles(i) == 0 for i in range(N) if i not in on_bus1)
+        # Back, with one of its motors silent: that motor's count goes on, never drops.
+        silent, rest = on_bus1[0], on_bus1[1:]
+        emu.apply_control({"motors": {f"bus1/{driver.slots[silent][1]}": {"disconnected": True}}})
+        stuck.poll_values = healthy_poll
+        release.set()
+        counts, end = [3], time.monotonic() + 5.0
+        while time.monotonic() < end:  # missed cycles while it finishes, then in time
+            r = run(driver, 1)
+            counts.append(driver.failed_cycles(silent))
+            if all(r.feedback[i] is not None for i in rest):
+                break
+            time.sleep(0.005)  # the control period: the late poll needs wall time to end
+        assert all(r.feedback[i] is not None for i in rest), counts
+        assert counts == sorted(counts) and counts[-1] >= 5, counts
+        assert [driver.failed_cycles(i) for i in range(N) if i != silent] == [0] * (N - 1)
+    finally:
+        release.set()
+        driver.close()
+        emu.stop()
 
 
 def test_late_reply_is_skipped_not_taken_for_the_next_motor(pty_rig) -> None:

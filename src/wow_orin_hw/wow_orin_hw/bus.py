@@ -315,6 +315,12 @@ class BusSet:
     The hand-off uses bare locks as binary semaphores (cheaper than Events: this runs at
     the control rate). A bus whose thread has not finished within the cycle budget (a
     hung driver) is reported as missing and skipped until it finishes.
+
+    A cycle without bus i's result in time counts as a failed one for each of its motors
+    (`failed_cycles`): they got no command and were not heard, so a bus that hangs for good
+    trips the safety like a silent motor. The poll still out counts once (`_busy`), each
+    cycle it blocks counts once more (`_unpolled`); when the bus is back in time, a motor
+    that still fails carries the skipped cycles on (its count never drops mid-fault).
     """
 
     def __init__(self, workers: list[BusWorker], parallel: bool = True,
@@ -327,6 +333,7 @@ class BusSet:
             (dict, ()) for _ in workers]
         self._results: list[Any] = [None for _ in workers]
         self._busy = [False] * len(workers)
+        self._unpolled = [0] * len(workers)
         self._stop = False
         self._go = [threading.Lock() for _ in workers]
         self._done = [threading.Lock() for _ in workers]
@@ -390,7 +397,24 @@ class BusSet:
                 results[i] = self._results[i]
             else:
                 busy[i] = True
+        for i in range(len(jobs)):
+            if not started[i]:
+                self._unpolled[i] += 1
+            elif not busy[i] and self._unpolled[i]:  # back in time: fold the skipped cycles in
+                for st in self.workers[i].stats.values():
+                    if st.consecutive_failures:
+                        st.consecutive_failures += self._unpolled[i]
+                self._unpolled[i] = 0
         return results
+
+    def missed(self, bus_index: int) -> int:
+        """Cycles bus `bus_index` has gone without a result in time (0: it answers)."""
+        return self._unpolled[bus_index] + self._busy[bus_index]
+
+    def failed_cycles(self, bus_index: int, motor_id: int) -> int:
+        """Cycles in a row the motor was not heard: its own failed exchanges, plus the
+        cycles its bus has missed since (the safety layer's count)."""
+        return self.workers[bus_index].stats[motor_id].consecutive_failures + self.missed(bus_index)
 
     def cycle(self, commands: list[dict[int, MotorCommand]]
               ) -> list[dict[int, MotorFeedback | None]]:

@@ -64,10 +64,12 @@ def node_diagnostics(node: Any) -> DiagnosticArray:
         st = node.driver.stats(i)
         d = DiagnosticStatus(name=f"wow_orin_hw: motor {bus.name}/{mid} ({name})",
                              hardware_id=f"{bus.name}/{mid}")
-        bad = (st.consecutive_failures > 0 or node.merror[i]
+        missed = node.driver.buses.missed(bi)
+        bad = (st.consecutive_failures > 0 or missed > 0 or node.merror[i]
                or node.temperature[i] >= s.config.temperature_derate_c)
         d.level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
-        d.message = st.last_outcome if not bad else (st.last_error or "derated")
+        d.message = st.last_outcome if not bad else (
+            st.last_error or (f"bus {bus.name} missed {missed} cycles" if missed else "derated"))
         d.values = [kv("joint", name), kv("bus", bus.name), kv("motor_id", mid),
                     kv("temperature_c", node.temperature[i]), kv("error_flags", node.merror[i]),
                     kv("crc_errors", st.crc_errors), kv("timeouts", st.timeouts),
@@ -77,6 +79,7 @@ def node_diagnostics(node: Any) -> DiagnosticArray:
                     kv("stray_replies", st.stray_replies), kv("retries", st.retries),
                     kv("ok", st.ok), kv("exchanges", st.exchanges),
                     kv("consecutive_failures", st.consecutive_failures),
+                    kv("bus_missed_cycles", missed),
                     kv("last_outcome", st.last_outcome), kv("last_error", st.last_error)]
         arr.status.append(d)
     return arr

@@ -104,6 +104,11 @@ class A1Driver:
         bi, mid = self.slots[joint_index]
         return self.buses.workers[bi].stats[mid]
 
+    def failed_cycles(self, joint_index: int) -> int:
+        """Cycles in a row the joint's motor was not heard, a bus that missed its cycle
+        budget included (what the safety layer counts)."""
+        return self.buses.failed_cycles(*self.slots[joint_index])
+
     def set_offsets(self, offsets: dict[str, float]) -> None:
         """Apply new zero offsets (motor output rad at joint zero), e.g. after calibration."""
         self.busmap = self.busmap.with_offsets(offsets)

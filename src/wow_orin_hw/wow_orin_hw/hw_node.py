@@ -411,7 +411,7 @@ class HwNode(Node):
                 self.temperature[i] = float(fb.temperature)
                 self.merror[i] = fb.error
             health.append(MotorHealth(j.name, fb is not None, self.temperature[i], self.merror[i],
-                                      driver.stats(i).consecutive_failures,
+                                      driver.failed_cycles(i),
                                       position[i], j.lower, j.upper))
         limit = self.params.max_consecutive_failures
         self._measured = list(position)
