@@ -99,11 +99,11 @@ estimator:
   initial_std: 0.5
 commands:
   vx:
-  - -0.2
+  - -0.3
   - 0.8
   vy:
-  - -0.2
-  - 0.2
+  - -0.3
+  - 0.3
   yaw_rate:
-  - -0.5
-  - 0.5
+  - -0.6
+  - 0.6
