@@ -8,6 +8,7 @@ an activation after ~/reset ramps too."""
 from __future__ import annotations
 
 import math
+import time
 
 import pytest
 from hw_harness import GEAR, QUANTUM, ROBOT, Rig, domain_env, expected_rotor
@@ -121,15 +122,18 @@ def test_a_one_rotor_turn_jump_while_active_trips_to_damping(rig: Rig) -> None:
     rig.wait(lambda: rig.hardware_modes[-1] == "active", what="hardware_mode active")
     assert "ramping" in rig.hardware_modes[before:], rig.hardware_modes
     key, _, _ = rig.joint_map()["left_knee"]
-    # A loop stalled at the very cycle of the jump (a loaded machine) makes it a slow move
-    # the motor could do: then jump back and forth until one lands between on-time replies.
-    for turns in (1, 0, 1, 0, 1):
+    # A loop stalled at the very cycle of the jump makes it a slow move the motor could do
+    # (0.46 rad in more than about 27 ms at the knee's speed limit): on a starved machine
+    # (load 11 on 2 cores) five jumps in a row once all landed so. So jump back and forth,
+    # each watched on the mode topic, until one lands between on-time replies.
+    jumps, end = 0, time.monotonic() + 30.0
+    while rig.hardware_modes[-1] != "damping" and time.monotonic() < end:
         jump = pose_control(rig.busmap, POSE)
-        jump[key] = {**jump[key], "powerup_turns": turns}
+        jump[key] = {**jump[key], "powerup_turns": 1 - jumps % 2}
         rig.set_control(jump)
-        rig.wait(lambda: rig.mode() == "damping", 2.0, fail=False)
-        if rig.mode() == "damping":
-            break
+        jumps += 1
+        rig.wait(lambda: rig.hardware_modes[-1] == "damping", 0.5, fail=False)
+    rig.wait(lambda: rig.mode() == "damping", 10.0, f"diagnostics damping after {jumps} jumps")
     c = rig.controller
     assert c["reason"].startswith("left_knee: position step 0.46"), c
     assert int(c["mode_since_cycle"]) - int(c["fault_cycle"]) <= 1, c
