@@ -92,14 +92,19 @@ class PlantMotor(EmulatedMotor):
         f = 1.0 if span <= 0.0 else min(1.0, max(0.0, (now - t0) / span))
         self.q_r = q0 + f * (q1 - q0)
 
-    def moved(self, q_r: float, dq_r: float, span: float) -> None:
-        """The plant stepped `span` s: the rotor goes from where it reads now to `q_r`."""
-        now = time.monotonic()
+    def moved(self, q_r: float, dq_r: float, span: float, now: float | None = None) -> None:
+        """The plant stepped `span` s: the rotor goes from where it reads now to `q_r`, over
+        `span` plus what the last step's motion had left. Folding an unfinished motion
+        into the new span instead would show two steps' motion in one step's wall time,
+        twice the joint's speed, which hw_node rightly reads as a position step."""
+        now = time.monotonic() if now is None else now
         if self.motion is None:
             self.motion = (q_r, q_r, now, 0.0)
         else:
+            _, _, t0, last_span = self.motion
+            left = max(0.0, t0 + last_span - now)
             self.advance(now)
-            self.motion = (self.q_r, q_r, now, span)
+            self.motion = (self.q_r, q_r, now, span + left)
         self.dq_r = dq_r
 
     def handle(self, cmd: MotorCommand, now: float) -> bytes | None:
