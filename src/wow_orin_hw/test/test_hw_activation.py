@@ -141,6 +141,29 @@ def test_a_one_rotor_turn_jump_trips_the_step_detector() -> None:
     assert det.update(0.1, later, ok) == []
 
 
+def test_a_late_exchange_read_against_a_prompt_one_is_not_a_step() -> None:
+    """The knee at full speed, read by a 3 ms exchange and then, 1.1 ms after its end, by a
+    prompt one: the readings can be 4.1 ms apart, which the bound allows; a turn jump in
+    the same exchanges still trips."""
+    det = StepDetector(J)
+    q = ROBOT.default_pose()
+    ok = [True] * 9
+    det.update(1.003, q, ok, started=1.000)  # sampled at its start, stamped at its end
+    moved = list(q)
+    moved[KNEE] += J[KNEE].velocity_limit * 0.0041
+    assert det.update(1.0041, moved, ok, started=1.0040) == []
+    det.reset()
+    det.update(1.003, q, ok, started=1.000)
+    moved[KNEE] = q[KNEE] + rotor_turn_at_output(ROBOT.a1.gear_ratio) / J[KNEE].transmission_ratio
+    faults = det.update(1.0041, moved, ok, started=1.0040)
+    assert len(faults) == 1 and "in up to 4.1 ms" in faults[0], faults
+    # Stamped at the ends alone, the same full-speed motion reads as a step.
+    det.reset()
+    det.update(1.003, q, ok)
+    moved[KNEE] = q[KNEE] + J[KNEE].velocity_limit * 0.0041
+    assert det.update(1.0041, moved, ok)
+
+
 def test_a_tracking_error_held_beyond_the_bound_trips() -> None:
     det = TrackingDetector(J, 0.5, 0.3)
     q = ROBOT.default_pose()

@@ -395,6 +395,7 @@ class HwNode(Node):
         scale = getattr(self, "_scale", [1.0] * n)
         zero = [0.0] * n
         driver = self._live_driver
+        started = self._now()
         if mode != Mode.ACTIVE:
             r = driver.cycle(MODE_IDLE if mode == Mode.IDLE else MODE_FOC, zero, zero, zero,
                              zero, zero if mode == Mode.IDLE else self.damping_kd)
@@ -417,7 +418,7 @@ class HwNode(Node):
         self._measured = list(position)
         self._known = [math.isfinite(q) and h.consecutive_failures < limit
                        for q, h in zip(position, health, strict=True)]
-        detected = self._detect(mode, position, replied)
+        detected = self._detect(mode, position, replied, started)
         with self._lock:
             self._scale = s.update(self._now() - self.cmd_time, health, detected)
         if self._measure_until != math.inf:
@@ -444,11 +445,13 @@ class HwNode(Node):
         self._targets = self.soft.targets(q)
         return cap_targets(self._targets, self._measured, kp, tau, self.tau_cap), dq, tau, kp, kd
 
-    def _detect(self, mode: Mode, position: list[float], replied: list[bool]) -> list[str]:
-        """This cycle's trips (trips.py): position steps beyond the motor in any mode, and
-        tracking errors once the soft start is done."""
+    def _detect(self, mode: Mode, position: list[float], replied: list[bool],
+                started: float) -> list[str]:
+        """This cycle's trips (trips.py): position steps beyond the motor in any mode (the
+        readings sampled between `started` and now), and tracking errors once the soft start
+        is done."""
         now = self._now()
-        faults = self.steps.update(now, position, replied)
+        faults = self.steps.update(now, position, replied, started)
         if mode == Mode.ACTIVE and self.soft.alpha >= 1.0:
             faults += self.tracking.update(now, self._targets, position)
         else:

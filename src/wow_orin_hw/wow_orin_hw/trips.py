@@ -5,8 +5,8 @@ turn lost at power-up) moves a joint by a whole rotor turn at once while staying
 the limits: 0.46 rad at the knee. Two detectors catch what the limit check cannot:
 
 - `StepDetector`: a measured position that moved between two replies by more than the
-  motor can physically turn in that time (its speed limit × `STEP_SLACK`, plus a floor for
-  the encoder's quantum and jitter);
+  motor can physically turn in the longest time the two readings can be apart (its speed
+  limit × `STEP_SLACK`, plus a floor for the encoder's quantum);
 - `TrackingDetector`: a target the joint has not followed, by more than a bound, for
   longer than a hold time (a joint that cannot move: blocked, wrongly wired, or reading a
   position that is not where it is).
@@ -37,24 +37,30 @@ class StepDetector:
         """Forget the previous readings (new offsets move every reading on purpose)."""
         n = len(self.joints)
         self.last_q = [math.nan] * n
-        self.last_t = [math.nan] * n
+        self.last_t = [math.nan] * n  # the start of the exchange that read it
 
     def bound(self, i: int, dt: float) -> float:
         return self.joints[i].velocity_limit * STEP_SLACK * dt + STEP_FLOOR_RAD
 
-    def update(self, now: float, position: Sequence[float], replied: Sequence[bool]) -> list[str]:
-        """Compare each fresh reading with the previous one of the same joint."""
+    def update(self, now: float, position: Sequence[float], replied: Sequence[bool],
+               started: float | None = None) -> list[str]:
+        """Compare each fresh reading with the previous one of the same joint. A motor
+        samples its encoder somewhere between the exchange's start (`started`, default
+        `now`) and its end (`now`), so two readings can be up to this exchange's end minus
+        the last one's start apart: a bus cycle that ran late, read against a prompt one,
+        is not a jump (a 3 ms cycle stamped 1.1 ms after the last tripped a knee at speed)."""
+        started = now if started is None else started
         faults = []
         for i, (q, ok) in enumerate(zip(position, replied, strict=True)):
             if not (ok and math.isfinite(q)):
                 continue
             q0, t0 = self.last_q[i], self.last_t[i]
-            self.last_q[i], self.last_t[i] = q, now
+            self.last_q[i], self.last_t[i] = q, started
             if math.isnan(q0):
                 continue
             step, limit = abs(q - q0), self.bound(i, now - t0)
             if step > limit:
-                faults.append(f"{self.joints[i].name}: position step {step:.3f} rad in "
+                faults.append(f"{self.joints[i].name}: position step {step:.3f} rad in up to "
                               f"{1e3 * (now - t0):.1f} ms, beyond the motor's {limit:.3f} rad")
         return faults
 
