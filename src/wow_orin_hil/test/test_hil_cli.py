@@ -8,7 +8,7 @@ from types import SimpleNamespace
 from wow_orin_bringup import profiles
 from wow_orin_hil.cli import bundle_key, parse
 from wow_orin_hil.driver import hil_profile
-from wow_orin_hil.faults import FaultSpec, visits
+from wow_orin_hil.faults import FaultSpec, fault_took_effect, visits
 
 
 def test_the_full_profile_is_the_demos_and_sets_the_duration() -> None:
@@ -52,3 +52,16 @@ def test_the_bus_cycle_bound_counts_a_late_reply_per_attempt_before_the_injectio
     assert FaultSpec("overheat").bound(hw, 0.02, 0.25, retries=1) == 5  # a late reply per attempt too
     assert FaultSpec("policy_killed").bound(hw, 0.02, 0.25, retries=1) == 4  # cycles past the watchdog deadline
     assert FaultSpec("policy_killed").unit == "cycles"
+
+
+def test_cycles_count_from_when_the_fault_met_the_motor() -> None:
+    """Injected at 1.0 s by a process that took until 1.03 s to apply it: the motor still
+    answered at 1.01 and 1.02 (no fault in effect), so the count starts at 1.02; packets
+    from before the injection (n <= 5) and after the fault (a burst that ended) don't move it."""
+    def pkt(n: int, t: float, faulted: bool) -> dict:
+        return {"n": n, "t": t, "faulted": faulted}
+    hist = [pkt(4, 0.98, False), pkt(5, 0.99, False), pkt(6, 1.01, False), pkt(7, 1.02, False),
+            pkt(8, 1.03, True), pkt(9, 1.04, True), pkt(10, 1.05, False)]
+    assert fault_took_effect(hist, 5, 1.0) == 1.02
+    assert fault_took_effect(hist[:2] + hist[4:], 5, 1.0) == 1.0  # met at once: the call
+    assert fault_took_effect([], 5, 1.0) == 1.0

@@ -6,7 +6,8 @@ policy_node SIGKILL.
 The latency is measured at the emulator: from the injection to the first packet of a
 healthy motor that carries no stiffness (K_P = 0: damping), counted in bus cycles (that
 motor's visits in its bus's packet order: a retry, sent when a loaded machine answers late,
-is the same visit), or in plant steps (sim time), as the detector counts. hw_node's watchdog
+is the same visit) from when a motor fault met its motor (`fault_took_effect`), or in plant
+steps (sim time), as the detector counts. hw_node's watchdog
 counts from the last command's arrival: its bus cycles are counted from that arrival plus
 `watchdog_timeout_s` (the deadline), so the bound states what the watchdog promises (it trips
 in the first cycle past the deadline) whatever a loaded machine does to the wall time; the
@@ -49,7 +50,7 @@ class FaultSpec:
     def bound(self, hw: dict[str, Any], policy_dt: float, sensor_timeout: float, retries: int) -> float:
         """The detector's stated bound, in `unit` (`retries`: the bus's extra attempts per cycle)."""
         period = 1.0 / hw["rate_hz"]
-        # Counted in bus cycles from the injection instant: the cycle in progress may have
+        # Counted in bus cycles from when the fault met the motor: the cycle in progress may have
         # passed the faulted motor already (+1); an A1 reply carries no sequence number, so
         # a reply that a loaded machine delivers late, for one of the attempts sent before
         # the injection (1 + retries of them), is taken as good by a later attempt and resets
@@ -83,6 +84,21 @@ def visits(packets: list[tuple[float, int]], motor_id: int, t0: float, t1: float
             n += 1
         prev = mid
     return n
+
+
+def fault_took_effect(history: list[dict[str, Any]], after_n: int, t0: float) -> float:
+    """The earliest the injected fault can have met the faulted motor: the later of the
+    injection call (`t0`) and its last packet without a fault before the first with one.
+    A starved process may take tens of ms to apply a fault, cycles in which the motor
+    still answered; counting from here leaves them out and never cuts a faulted cycle."""
+    start = t0
+    for c in history:
+        if c["n"] <= after_n:
+            continue
+        if c.get("faulted"):
+            break
+        start = max(start, c["t"])
+    return start
 
 
 def first_damping_packet(history: list[dict[str, Any]], after_n: int) -> dict[str, Any] | None:

@@ -19,6 +19,7 @@ from wow_orin_hil.faults import (
     EARLY_SLACK_S,
     REFERENCE_MOTOR,
     FaultSpec,
+    fault_took_effect,
     first_damping_packet,
     visits,
 )
@@ -229,10 +230,16 @@ class Run:
         sim = plant.stats.sim_at(pkt["t"]) - sim0
         with bus.lock:  # the bus's packet order, read once the damping packet is seen
             on_bus = sorted((c["t"], mid) for mid, m in bus.motors.items() for c in m.history)
+        t_from = t0
+        if faulted is not None:  # cycles count from when the fault met the motor
+            fbus = next(b for b in plant.emulator.buses if b.config.name == fault.motor.split("/")[0])
+            with fbus.lock:
+                t_from = fault_took_effect(list(faulted.history), f0, t0)
+            out["took_effect_s"] = round(t_from - t0, 4)  # after the injection call
         # Visits need the bus's history back to the injection (HISTORY packets per motor);
         # past it, the packet count: an upper bound, never an undercount.
-        complete = any(t <= t0 for t, mid in on_bus if mid == ref.motor_id)
-        cycles = visits(on_bus, ref.motor_id, t0, pkt["t"]) if complete else pkt["n"] - n0
+        complete = any(t <= t_from for t, mid in on_bus if mid == ref.motor_id)
+        cycles = visits(on_bus, ref.motor_id, t_from, pkt["t"]) if complete else pkt["n"] - n0
         measured: float = sim if fault.unit == "sim_s" else cycles
         if fault.kind == "policy_killed":  # hw_node's cycles from its watchdog's deadline
             deadline = self.rec.arrived_wall + HW["watchdog_timeout_s"]
@@ -247,7 +254,7 @@ class Run:
             out["last_command_heard_s"] = round(self.rec.commands[-1][1] - t0, 4)
         return {**out, "detected": True, "measured": measured, "cycles": cycles,
                 "reference_packets": pkt["n"] - n0,
-                "sim_s": round(sim, 4), "wall_s": round(pkt["t"] - t0, 4),
+                "sim_s": round(sim, 4), "wall_s": round(pkt["t"] - t_from, 4),
                 "within_bound": measured <= out["bound"] + 1e-9 and not out.get("early", False)}
 
     # --- figures -------------------------------------------------------------------------

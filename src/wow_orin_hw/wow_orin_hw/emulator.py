@@ -17,8 +17,9 @@ Control file: {"seq": n, "motors": {"bus0/1": {"drop_every": 3, "crc_every": 0,
 reads q_r + 2π·powerup_turns, the whole turns an A1 miscounts at power-up (its encoder is
 absolute over one rotor turn only). Each command kept in the history also records the
 encoder angle it met (`at_q_r`) and the PD torque it commanded there before the firmware's
-clamp (`pd_tau_r`, rotor N·m), its number `n` and its time `t` (steady clock), so a test can
-check every packet's torque. It is re-read when
+clamp (`pd_tau_r`, rotor N·m), its number `n`, its time `t` (steady clock) and whether a
+fault was in effect (`faulted`), so a test can check every packet's torque and count from
+the packet a fault first met. It is re-read when
 its `seq` changes; a motor not listed has no faults. `seq` is echoed as `control_seq` in the
 state once applied. A control file that cannot be used (not JSON, a wrong type, a NaN, an
 unknown field or motor) changes nothing: the previous faults stay, the error is reported
@@ -84,6 +85,9 @@ class Faults:
     overheat: bool = False  # MError 4 and 95 °C
     temperature: int = 30
     disconnected: bool = False  # hears nothing, answers nothing
+
+
+NO_FAULTS = Faults()
 
 
 @dataclass
@@ -153,7 +157,8 @@ class EmulatedMotor:
             return None
         self.commands += 1
         self.last_command = {"mode": cmd.mode, "tau": cmd.tau, "dq": cmd.dq, "q": cmd.q,
-                             "kp": cmd.kp, "kd": cmd.kd, "n": self.commands, "t": now}
+                             "kp": cmd.kp, "kd": cmd.kd, "n": self.commands, "t": now,
+                             "faulted": f != NO_FAULTS}
         self.history.append(self.last_command)
         if self.first_stiff is None and cmd.mode == MODE_FOC and cmd.kp > 0.0:
             self.first_stiff = self.last_command
