@@ -91,9 +91,10 @@ def play(bundle_dir: str, duration: float, speed: float, yaw_rate: float, video:
                 v = r.base_lin_vel_body[0]
                 if t > 0.1 * duration:
                     errs.append(float(np.hypot(v[0] - vx, v[1])))
-                if recorder is not None:
-                    recorder.maybe_frame(t, f"command  vx {vx:+.2f} m/s  yaw {yaw:+.2f} rad/s\n"
-                                            f"measured vx {v[0]:+.2f} m/s  t {t:5.1f} s")
+                if recorder is not None:  # held: a Ctrl-C inside imageio's send kills ffmpeg unfinished
+                    with held():
+                        recorder.maybe_frame(t, f"command  vx {vx:+.2f} m/s  yaw {yaw:+.2f} rad/s\n"
+                                                f"measured vx {v[0]:+.2f} m/s  t {t:5.1f} s")
                 if handle is not None:
                     if not handle.is_running():
                         break
