@@ -202,7 +202,7 @@ class Run:
         plant = self.plant
         assert plant is not None  # started (_plant) before the nodes
         ref = plant.motors[REFERENCE_MOTOR]
-        bus = next(b for b in plant.emulator.buses if b.config.name == REFERENCE_MOTOR.split("/")[0])
+        bus = plant.emulator.bus_of(REFERENCE_MOTOR)
         faulted = plant.motors.get(fault.motor) if fault.unit == "cycles" else None
         n0, t0, sim0 = ref.commands, time.monotonic(), plant.sim_time
         f0 = faulted.commands if faulted is not None else 0
@@ -232,8 +232,7 @@ class Run:
             on_bus = sorted((c["t"], mid) for mid, m in bus.motors.items() for c in m.history)
         t_from = t0
         if faulted is not None:  # cycles count from when the fault met the motor
-            fbus = next(b for b in plant.emulator.buses if b.config.name == fault.motor.split("/")[0])
-            with fbus.lock:
+            with plant.emulator.bus_of(fault.motor).lock:
                 t_from = fault_took_effect(list(faulted.history), f0, t0)
             out["took_effect_s"] = round(t_from - t0, 4)  # after the injection call
         # Visits need the bus's history back to the injection (HISTORY packets per motor);

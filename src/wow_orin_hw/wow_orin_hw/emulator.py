@@ -375,6 +375,11 @@ class Emulator:
             out[key] = (Faults(**faults), state)
         return seq, out
 
+    def bus_of(self, motor: str) -> EmulatedBus:
+        """The bus of a motor named "bus/id", as in the control file."""
+        name = motor.split("/")[0]
+        return next(b for b in self.buses if b.config.name == name)
+
     def apply_control(self, control: Any) -> None:
         """Set the faults (and optionally frozen states) of every motor, all or nothing."""
         seq, parsed = self.parse_control(control)
