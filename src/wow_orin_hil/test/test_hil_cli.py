@@ -8,7 +8,7 @@ from types import SimpleNamespace
 from wow_orin_bringup import profiles
 from wow_orin_hil.cli import bundle_key, parse
 from wow_orin_hil.driver import hil_profile
-from wow_orin_hil.faults import FaultSpec, fault_took_effect, visits
+from wow_orin_hil.faults import FaultSpec, fault_took_effect, visits, watchdog_start
 
 
 def test_the_full_profile_is_the_demos_and_sets_the_duration() -> None:
@@ -65,3 +65,42 @@ def test_cycles_count_from_when_the_fault_met_the_motor() -> None:
     assert fault_took_effect(hist, 5, 1.0) == 1.02
     assert fault_took_effect(hist[:2] + hist[4:], 5, 1.0) == 1.0  # met at once: the call
     assert fault_took_effect([], 5, 1.0) == 1.0
+
+
+def _bus(targets: list[tuple[float, float]], until: float, period: float = 0.005) -> list[tuple[float, float]]:
+    """One motor's packets every `period` up to `until`, each carrying the newest of
+    `targets` (time it was first sent, target) at its time."""
+    out, t = [], targets[0][0]
+    while t <= until:
+        out.append((round(t, 4), [q for t0, q in targets if t0 <= t + 1e-9][-1]))
+        t += period
+    return out
+
+
+def test_the_watchdog_counts_from_the_newest_command_that_reached_the_bus() -> None:
+    """Commands every 20 ms; policy_node killed after its last one, 1.04, reached this
+    process. hw_node's packets show what it heard: the newest target on the bus."""
+    heard = [(1.00, 5.0), (1.02, 5.4), (1.04, 5.8)]
+    # It heard them all (each sent a cycle after this process's stamp): the newest counts.
+    assert watchdog_start(heard, _bus([(1.005, 5.0), (1.025, 5.4), (1.045, 5.8)], 2.0), 0.02) == 1.04
+    # hw_node heard the last one first, and sent it before this process's stamp: the same.
+    assert watchdog_start(heard, _bus([(0.995, 5.0), (1.015, 5.4), (1.035, 5.8)], 2.0), 0.02) == 1.04
+    # The SIGKILL cut the last publication short: hw_node never sent 5.8; it counts from 1.02.
+    assert watchdog_start(heard, _bus([(1.005, 5.0), (1.025, 5.4)], 2.0), 0.02) == 1.02
+    # No target on the bus at all (another unit, a moved table): this process's newest stamp.
+    assert watchdog_start(heard, _bus([(1.005, 9.0)], 2.0), 0.02) == 1.04
+    assert watchdog_start([], [], 0.02) == float("-inf")
+
+
+def test_a_stride_ago_the_same_angle_is_not_a_delivery() -> None:
+    """The gait returns to 5.8 every stride: a packet 0.5 s before the command's stamp is
+    not hw_node sending it."""
+    heard = [(1.50, 5.4), (1.52, 5.8)]
+    bus = _bus([(0.995, 5.8), (1.2, 5.0), (1.505, 5.4)], 2.5)
+    assert watchdog_start(heard, bus, 0.02) == 1.50
+
+
+def test_only_motor_faults_have_a_motor() -> None:
+    assert FaultSpec.parse("no_reply:bus0/2").at_motor
+    assert not FaultSpec.parse("policy_killed").at_motor
+    assert not FaultSpec.parse("imu_silent").at_motor

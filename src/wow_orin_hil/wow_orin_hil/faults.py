@@ -16,16 +16,19 @@ wall time is reported beside it, and a trip before the deadline is a failure of 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
 from wow_orin_hw.a1_protocol import MODE_FOC
 
 KINDS = ("no_reply", "crc_burst", "overheat", "imu_silent", "policy_killed")
+MOTOR_KINDS = ("no_reply", "crc_burst", "overheat")  # injected at one motor (the emulator)
 EARLY_SLACK_S = 0.02  # a watchdog trip this long before its deadline (arrival stamps apart) is early
 DEFAULT_MOTOR = "bus1/0"  # left_knee on the shipped wiring: loaded in every step
 REFERENCE_MOTOR = "bus0/0"  # a healthy motor whose packets count the bus cycles
 CRC_BURST_CYCLES = 20
+WATCHDOG_LOOKBACK = 5  # policy commands searched for the newest that reached the bus
 
 
 @dataclass(frozen=True)
@@ -39,9 +42,14 @@ class FaultSpec:
         kind, _, motor = text.partition(":")
         if kind not in KINDS:
             raise ValueError(f"--fault {text[:40]!r}: the kind must be one of {', '.join(KINDS)}")
-        if motor and kind not in ("no_reply", "crc_burst", "overheat"):
+        if motor and kind not in MOTOR_KINDS:
             raise ValueError(f"--fault {kind} takes no motor")
         return FaultSpec(kind, motor or DEFAULT_MOTOR)
+
+    @property
+    def at_motor(self) -> bool:
+        """A fault the emulator injects at `motor` (the others have no motor)."""
+        return self.kind in MOTOR_KINDS
 
     @property
     def unit(self) -> str:
@@ -99,6 +107,28 @@ def fault_took_effect(history: list[dict[str, Any]], after_n: int, t0: float) ->
             break
         start = max(start, c["t"])
     return start
+
+
+def watchdog_start(commands: list[tuple[float, float]], packets: list[tuple[float, float]],
+                   tol: float, lookback: int = WATCHDOG_LOOKBACK) -> float:
+    """When hw_node's watchdog began to count, read from outside it: this process's arrival
+    stamp of the newest command whose target reached the bus. `commands`: (arrival, target)
+    in order; `packets`: (time, target) at one motor, in order; steady s, that motor's units.
+
+    A SIGKILL can end a publication after one reader got it: this process then heard a
+    command that hw_node never did, and hw_node counts from the one before. hw_node sends the
+    newest target it heard in every cycle until it trips, so a command it heard is carried by
+    a packet after its stamp; one it missed is not (unless two targets lie within `tol`: then
+    the newer counts, the later deadline). The newest `lookback` commands are searched; where
+    none reached the bus, the newest one's arrival."""
+    recent = commands[-lookback:]
+    if not recent:
+        return -math.inf
+    near = [(t, q) for t, q in packets if t >= recent[0][0]]
+    for arrived, target in reversed(recent):
+        if any(t >= arrived and abs(q - target) < tol for t, q in near):
+            return arrived
+    return recent[-1][0]
 
 
 def first_damping_packet(history: list[dict[str, Any]], after_n: int) -> dict[str, Any] | None:

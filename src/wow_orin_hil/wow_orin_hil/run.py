@@ -18,10 +18,12 @@ from wow_orin_hil.faults import (
     CRC_BURST_CYCLES,
     EARLY_SLACK_S,
     REFERENCE_MOTOR,
+    WATCHDOG_LOOKBACK,
     FaultSpec,
     fault_took_effect,
     first_damping_packet,
     visits,
+    watchdog_start,
 )
 from wow_orin_hil.plant import LATENCY_TOL_RAD, Plant
 from wow_orin_hil.plant_table import PlantTable
@@ -203,10 +205,10 @@ class Run:
         assert plant is not None  # started (_plant) before the nodes
         ref = plant.motors[REFERENCE_MOTOR]
         bus = plant.emulator.bus_of(REFERENCE_MOTOR)
-        faulted = plant.motors.get(fault.motor) if fault.unit == "cycles" else None
+        faulted = plant.motors.get(fault.motor) if fault.at_motor else None
         n0, t0, sim0 = ref.commands, time.monotonic(), plant.sim_time
         f0 = faulted.commands if faulted is not None else 0
-        if fault.kind in ("no_reply", "crc_burst", "overheat"):
+        if fault.at_motor:
             plant.emulator.apply_control(fault.motor_control())
         elif fault.kind == "imu_silent":
             self.rec.imu_gating = False  # the IMU is gone: time must not wait for it
@@ -223,7 +225,7 @@ class Run:
             if fault.kind == "crc_burst" and ref.commands - n0 >= CRC_BURST_CYCLES:
                 plant.emulator.apply_control({"motors": {}})  # the burst ends
             time.sleep(0.002)
-        out: dict[str, Any] = {"spec": fault.kind, "motor": fault.motor if fault.unit == "cycles" else None,
+        out: dict[str, Any] = {"spec": fault.kind, "motor": fault.motor if fault.at_motor else None,
                "unit": fault.unit, "bound": fault.bound(HW, self.bundle.control_dt, SENSOR_TIMEOUT_S, self.retries)}
         if pkt is None:
             return {**out, "detected": False, "measured": None}
@@ -241,8 +243,10 @@ class Run:
         cycles = visits(on_bus, ref.motor_id, t_from, pkt["t"]) if complete else pkt["n"] - n0
         measured: float = sim if fault.unit == "sim_s" else cycles
         if fault.kind == "policy_killed":  # hw_node's cycles from its watchdog's deadline
-            deadline = self.rec.arrived_wall + HW["watchdog_timeout_s"]
+            start = self.watchdog_began()
+            deadline = start + HW["watchdog_timeout_s"]
             measured = visits(on_bus, ref.motor_id, deadline, pkt["t"])
+            out["watchdog_from_s"] = round(start - t0, 4)  # from the kill
             out["deadline_s"] = round(deadline - t0, 4)  # from the kill
             out["early"] = pkt["t"] < deadline - EARLY_SLACK_S
         if faulted is not None:  # its packets, retries included: what the detector counted
@@ -256,6 +260,17 @@ class Run:
                 "sim_s": round(sim, 4), "wall_s": round(pkt["t"] - t_from, 4),
                 "within_bound": measured <= out["bound"] + 1e-9 and not out.get("early", False)}
 
+    def watchdog_began(self) -> float:
+        """When hw_node's watchdog began to count (`faults.watchdog_start`): the newest policy
+        command whose latency-joint target reached the bus, from this process's stamps."""
+        plant = self.plant
+        assert plant is not None  # started (_plant) before the nodes
+        heard = [(arrived, plant.rotor_target(plant.latency_joint, q))
+                 for _ns, _rx, q, arrived in list(self.rec.commands)[-WATCHDOG_LOOKBACK:]]
+        if not heard:  # not armed: the newest arrival is all there is
+            return self.rec.arrived_wall
+        return watchdog_start(heard, list(plant.packet_log), LATENCY_TOL_RAD)
+
     # --- figures -------------------------------------------------------------------------
     def command_latency(self) -> tuple[dict[str, float | None], dict[str, float | None]]:
         """From the /clock tick a policy command was computed at (its stamp) to the first
@@ -267,7 +282,7 @@ class Run:
         out: list[float] = []
         sim: list[float] = []
         k = 0
-        for ns, _rx, q in list(rec.commands):
+        for ns, _rx, q, _arrived in list(rec.commands):
             t0 = rec.clock_wall.get(ns)
             if t0 is None:
                 continue
@@ -284,7 +299,7 @@ class Run:
     def command_gap_ms(self) -> float | None:
         """The longest wall time between two policy commands heard in the walk (hw_node's
         watchdog counts the same gap on its side)."""
-        rx = [w for _ns, w, _q in list(self.rec.commands)]
+        rx = [w for _ns, w, _q, _arrived in list(self.rec.commands)]
         return round(1e3 * float(np.max(np.diff(rx))), 3) if len(rx) > 1 else None
 
     def ended_idle(self) -> bool:

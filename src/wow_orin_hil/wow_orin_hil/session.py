@@ -97,7 +97,7 @@ class HilNode(Node):
         self.truth: dict[int, tuple[float, float]] = {}
         self.hw_mode, self.hw_reason = "", ""
         self.modes: list[tuple[float, str]] = []
-        self.commands: deque = deque(maxlen=100_000)  # (stamp ns, wall s, latency joint target)
+        self.commands: deque = deque(maxlen=100_000)  # (stamp ns, heard s, latency joint target, arrived s)
         self.clock_wall: dict[int, float] = {}  # sim ns of a /clock -> wall s it was published
         self.watchdog_trips = 0
         self.last_command_s = -math.inf  # stamp of the newest /joint_commands, sim s
@@ -228,7 +228,7 @@ class HilNode(Node):
             q = m.position[list(m.name).index(LATENCY_JOINT)]
             self.awaiting = (q, self.heard_wall)
             if self.armed:
-                self.commands.append((self.last_command_ns, time.monotonic(), q))
+                self.commands.append((self.last_command_ns, time.monotonic(), q, self.arrived_wall))
 
 
 def call(rec: Any, service: str, stop: threading.Event, timeout: float = 30.0) -> tuple[bool, str]:
