@@ -149,21 +149,25 @@ def test_play_clock_skips_the_recorded_clock_and_exclude_skips_topics(ros_env, t
 
 
 def test_record_exclude_skips_topics(ros_env, tmp_path) -> None:
-    """`record --all --exclude REGEX` (as ros2 bag record): the excluded topic is not in the bag."""
+    """`record --all --exclude REGEX` (as ros2 bag record): the excluded topic is not in the bag.
+    The replay waits until every topic has a subscriber: this test's own on the excluded one and
+    on /clock, the recorder's on the rest (a fixed delay lost the race to discovery at load 7)."""
     bag = _clock_bag(tmp_path)
     out = tmp_path / "rec"
+    listen = Listener({"/imu/data": Imu})
     rec = subprocess.Popen([str(BIN / "record"), "--all", "--exclude", "^/imu", "-o", str(out)], env=ros_env,
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         started = ""  # the recorder is up (its imports take seconds on a loaded machine) ...
         while "recording to" not in started and rec.poll() is None:
             started = rec.stdout.readline() if rec.stdout else ""
-        # ... and discovers the replay's topics every 0.2 s during the replay's delay
-        r = subprocess.run([str(BIN / "replay"), str(bag), "--delay", "2.0"], env=ros_env, capture_output=True,
-                           text=True, timeout=120)
+        # ... and discovers the replay's topics (every 0.2 s) while the replay waits for it
+        r = subprocess.run([str(BIN / "replay"), str(bag), "--wait-for-subscribers", "1", "--delay", "0.5"],
+                           env=ros_env, capture_output=True, text=True, timeout=120)
         assert r.returncode == 0, r.stderr
         time.sleep(1.0)
     finally:
         log = stop(rec)
+        listen.close()
     info = subprocess.run([str(BIN / "info"), str(out)], capture_output=True, text=True, timeout=60)
     assert "/joint_states" in info.stdout and "/imu/data" not in info.stdout, info.stdout + log
